@@ -1,0 +1,1 @@
+//! Optimal-control transcription and SQP (no spacecraft knowledge).

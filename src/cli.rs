@@ -1,0 +1,369 @@
+//! The `zpm` command line (clap derive). Each subcommand prints text, or
+//! JSON with `--json`; bad input is an [`InputError`] (exit code 2).
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+use serde_json::json;
+
+use crate::bounds::{self, BoundColumn, Bounds, Coverage, Verdict};
+use crate::cmg::{ArrayGeometry, ArrayKind, DEFAULT_ENVELOPE_SAMPLES, Envelope};
+use crate::error::ZpmError;
+use crate::problem::{KSource, Problem};
+use crate::table2;
+
+/// Zero-propellant maneuver planning for CMG-steered space stations.
+#[derive(Debug, Parser)]
+#[command(name = "zpm", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Analytic existence bounds (the paper's Table 1) for a problem file.
+    Bounds {
+        /// Problem file (JSON).
+        problem: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Momentum-envelope coefficients k_min, k_max of a CMG array geometry.
+    Envelope {
+        /// Array type.
+        #[arg(long, value_parser = ["pyramid4-sgcmg", "pyramid5-sgcmg", "dgcmg"])]
+        array: String,
+        /// Number of gyros (dgcmg only; default 4).
+        #[arg(long)]
+        count: Option<usize>,
+        /// Pyramid skew angle β in degrees (default 53.13).
+        #[arg(long)]
+        skew_deg: Option<f64>,
+        /// Directions in the dense search.
+        #[arg(long, default_value_t = DEFAULT_ENVELOPE_SAMPLES)]
+        samples: usize,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The paper's Table 2 from problems/, ours beside the printed values;
+    /// writes OUT/table2.md and OUT/table2.json.
+    Table2 {
+        /// Folder holding the twelve paper problem files.
+        #[arg(long, default_value = "problems")]
+        problems: PathBuf,
+        /// Folder to write table2.md and table2.json into.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Run a parsed command line; the text to print goes to stdout.
+pub fn run(cli: Cli) -> Result<(), ZpmError> {
+    match cli.command {
+        Command::Bounds { problem, json } => cmd_bounds(&problem, json),
+        Command::Envelope {
+            array,
+            count,
+            skew_deg,
+            samples,
+            json,
+        } => cmd_envelope(&array, count, skew_deg, samples, json),
+        Command::Table2 {
+            problems,
+            out,
+            json,
+        } => cmd_table2(&problems, &out, json),
+    }
+}
+
+fn cmd_bounds(path: &std::path::Path, json: bool) -> Result<(), ZpmError> {
+    let p = Problem::load(path)?;
+    let b = bounds::compute(&p);
+    if json {
+        println!("{}", pretty(&bounds_json(&p, &b)));
+    } else {
+        print!("{}", bounds_text(&p, &b));
+    }
+    Ok(())
+}
+
+fn verdict_text(v: Verdict) -> &'static str {
+    match v {
+        Verdict::MeetsCondition => "meets the condition (a path may exist; a solve decides)",
+        Verdict::BelowBoundaryTerm => {
+            "below the boundary (momentum-conservation) term: no ZPM path under the stated assumptions"
+        }
+        Verdict::BelowProcessTerm => {
+            "below the process (average-rate) term: a path is unlikely (the term is an estimate, eq. 34)"
+        }
+    }
+}
+
+fn bounds_json(p: &Problem, b: &Bounds) -> serde_json::Value {
+    let verdict = p.cmg.h0_nms.map(|h0| {
+        json!({
+            "h0_Nms": h0,
+            "no_torque": b.no_torque.verdict(h0),
+            "gravity_gradient": b.gravity_gradient.verdict(h0),
+            "applies_to": if p.gravity_gradient { "gravity_gradient" } else { "no_torque" },
+        })
+    });
+    let mut v = serde_json::to_value(b).unwrap_or_default();
+    if let Some(obj) = v.as_object_mut() {
+        obj.insert("problem".into(), json!(p.name));
+        obj.insert(
+            "covered_by_paper".into(),
+            json!(matches!(b.coverage, Coverage::Paper { .. })),
+        );
+        obj.insert("verdict".into(), verdict.unwrap_or(serde_json::Value::Null));
+    }
+    v
+}
+
+fn bounds_text(p: &Problem, b: &Bounds) -> String {
+    let m = &p.maneuver;
+    let j = &p.inertia_kg_m2;
+    let mut s = String::new();
+    s += &format!(
+        "{}: {:.1}° about [{:.4}, {:.4}, {:.4}] in {} s, n = {} rad/s\n",
+        p.name,
+        m.angle_rad.to_degrees(),
+        m.axis[0],
+        m.axis[1],
+        m.axis[2],
+        m.duration_s,
+        p.orbit_rate_rad_s
+    );
+    if p.principal {
+        s += &format!(
+            "J = diag({:e}, {:e}, {:e}) kg·m²\n",
+            j[(0, 0)],
+            j[(1, 1)],
+            j[(2, 2)]
+        );
+    } else {
+        s += "J = full tensor (kg·m²)\n";
+    }
+    let src = |k: KSource| match k {
+        KSource::File => "problem file",
+        KSource::Geometry => "array geometry",
+    };
+    s += &format!(
+        "CMG: {}, k_min = {:.4} ({}), k for gravity gradient = {:.4}\n",
+        p.cmg.kind.as_str(),
+        b.k_min,
+        src(p.cmg.k_min_source),
+        b.k_gravity_gradient
+    );
+    let (boundary_label, process_label) = match &b.coverage {
+        Coverage::Paper { case } => {
+            s += &format!("Paper case: {case} (Table 1 applies)\n\n");
+            ("boundary term", "process term")
+        }
+        Coverage::General { reason } => {
+            s += &format!(
+                "NOT covered by the paper's conditions: {reason}.\n\
+                 Shown instead: only what the general inequalities (16), (28), (33) still give.\n\n"
+            );
+            ("boundary, general (16)/(28)", "process, general (33)")
+        }
+    };
+    s += &format!(
+        "{:<28}{:>18}{:>20}\n",
+        "per-gyro momentum, N·m·s", "no torque", "gravity gradient"
+    );
+    let row = |label: &str, a: f64, b: f64| format!("{label:<28}{a:>18.2}{b:>20.2}\n");
+    let (nt, gg): (&BoundColumn, &BoundColumn) = (&b.no_torque, &b.gravity_gradient);
+    s += &row(boundary_label, nt.boundary_term_nms, gg.boundary_term_nms);
+    s += &row(process_label, nt.process_term_nms, gg.process_term_nms);
+    s += &row("h0_min", nt.h0_min_nms, gg.h0_min_nms);
+    s += &format!(
+        "{:<28}{:>18}{:>20}\n",
+        "governs",
+        format!("{:?}", nt.governs).to_lowercase(),
+        format!("{:?}", gg.governs).to_lowercase()
+    );
+    s += &format!(
+        "\nmomentum change between the holds: {:.2} N·m·s (array total)\n\
+         gravity-gradient accumulation bound: {:.2} N·m·s, {}\n",
+        b.boundary_momentum_nms,
+        b.gravity_gradient_accumulation_nms,
+        b.gravity_gradient_accumulation_formula
+    );
+    if let Some(h0) = p.cmg.h0_nms {
+        s += &format!("\nHardware h0 = {h0} N·m·s:\n");
+        s += &format!("  no torque:        {}\n", verdict_text(nt.verdict(h0)));
+        s += &format!("  gravity gradient: {}\n", verdict_text(gg.verdict(h0)));
+        s += &format!(
+            "  (this problem's environment: {})\n",
+            if p.gravity_gradient {
+                "gravity gradient"
+            } else {
+                "no torque"
+            }
+        );
+    }
+    s
+}
+
+fn cmd_envelope(
+    array: &str,
+    count: Option<usize>,
+    skew_deg: Option<f64>,
+    samples: usize,
+    json: bool,
+) -> Result<(), ZpmError> {
+    let kind = match array {
+        "pyramid4-sgcmg" => ArrayKind::Pyramid4Sgcmg,
+        "pyramid5-sgcmg" => ArrayKind::Pyramid5Sgcmg,
+        _ => ArrayKind::Dgcmg,
+    };
+    if let (Some(n), Some(fixed)) = (count, kind.fixed_count()) {
+        if n != fixed {
+            return Err(ZpmError::Usage(format!(
+                "--count: expected {fixed} for {array} (or omit it), got {n}"
+            )));
+        }
+    }
+    if count == Some(0) {
+        return Err(ZpmError::Usage(
+            "--count: expected at least one gyro, got 0".into(),
+        ));
+    }
+    if let Some(b) = skew_deg {
+        if kind == ArrayKind::Dgcmg {
+            return Err(ZpmError::Usage(
+                "--skew-deg: expected no skew angle for dgcmg".into(),
+            ));
+        }
+        if !(b.is_finite() && b > 0.0 && b < 90.0) {
+            return Err(ZpmError::Usage(format!(
+                "--skew-deg: expected an angle in (0, 90) deg, got {b}"
+            )));
+        }
+    }
+    if samples < 100 {
+        return Err(ZpmError::Usage(format!(
+            "--samples: expected at least 100, got {samples}"
+        )));
+    }
+    let geo = ArrayGeometry::of(kind, count, skew_deg);
+    let env: Envelope = geo.envelope(samples);
+    let n = match geo {
+        ArrayGeometry::Pyramid { count, .. } | ArrayGeometry::DoubleGimbal { count } => count,
+    };
+    let (pk_min, pk_max) = kind.paper_constants(n);
+    if json {
+        let skew = match geo {
+            ArrayGeometry::Pyramid { skew_deg, .. } => Some(skew_deg),
+            ArrayGeometry::DoubleGimbal { .. } => None,
+        };
+        let v = json!({
+            "array": kind.as_str(), "count": n, "skew_deg": skew, "samples": samples,
+            "k_min": env.k_min, "k_max": env.k_max,
+            "direction_min": env.direction_min, "direction_max": env.direction_max,
+            "paper_k_min": pk_min, "paper_k_max": pk_max,
+        });
+        println!("{}", pretty(&v));
+        return Ok(());
+    }
+    match geo {
+        ArrayGeometry::Pyramid { count, skew_deg } => {
+            println!(
+                "{}: {count} single-gimbal gyros, skew angle β = {skew_deg}°",
+                kind.as_str()
+            )
+        }
+        ArrayGeometry::DoubleGimbal { count } => {
+            println!("{}: {count} double-gimbal gyros", kind.as_str())
+        }
+    }
+    if kind == ArrayKind::Dgcmg {
+        println!("each double-gimbal rotor points anywhere: k(d) = count in every direction");
+    } else {
+        println!("reach along d: k(d) = Σ sqrt(1 − (g_i·d)²) (units of one gyro's h0)");
+    }
+    println!(
+        "{:<8}{:>12}{:>12}   direction (array frame)",
+        "", "geometry", "paper"
+    );
+    let d = |v: [f64; 3]| format!("[{:+.4}, {:+.4}, {:+.4}]", v[0], v[1], v[2]);
+    println!(
+        "{:<8}{:>12.5}{:>12.2}   {}",
+        "k_min",
+        env.k_min,
+        pk_min,
+        d(env.direction_min)
+    );
+    println!(
+        "{:<8}{:>12.5}{:>12.2}   {}",
+        "k_max",
+        env.k_max,
+        pk_max,
+        d(env.direction_max)
+    );
+    let differs = (env.k_min - pk_min).abs() > 0.005 || (env.k_max - pk_max).abs() > 0.005;
+    if differs {
+        println!(
+            "note: the geometric values differ from the paper's constants; the paper does not \
+             give its geometry, and its k may account for singular surfaces inside the envelope."
+        );
+    }
+    Ok(())
+}
+
+fn cmd_table2(
+    problems: &std::path::Path,
+    out: &std::path::Path,
+    json: bool,
+) -> Result<(), ZpmError> {
+    let rows = table2::compute(problems)?;
+    let written = table2::write(&rows, out)?;
+    if json {
+        println!(
+            "{}",
+            pretty(&serde_json::to_value(&rows).unwrap_or_default())
+        );
+        return Ok(());
+    }
+    println!("Table 2: minimum per-gyro momentum h0 (N·m·s), ours beside the paper's");
+    println!(
+        "{:<10}{:<18}{:>10}{:>10}  {:<6}{:<9}",
+        "maneuver", "environment", "ours", "paper", "match", "governs"
+    );
+    for r in &rows {
+        println!(
+            "{:<10}{:<18}{:>10.2}{:>10.1}  {:<6}{:<9}",
+            r.maneuver,
+            match r.environment {
+                table2::Environment::None => "none",
+                table2::Environment::GravityGradient => "gravity gradient",
+            },
+            r.h0_min_nms,
+            r.paper_nms,
+            if r.matches_paper { "yes" } else { "NO" },
+            format!("{:?}", r.governs).to_lowercase()
+        );
+        for e in &r.printed_value_reproduced_by {
+            println!("{:<28}printed value = {e}", "");
+        }
+    }
+    let bad = rows.iter().filter(|r| !r.matches_paper).count();
+    println!("{bad} of {} values differ from the paper", rows.len());
+    for w in written {
+        println!("wrote {}", w.display());
+    }
+    Ok(())
+}
+
+fn pretty(v: &serde_json::Value) -> String {
+    serde_json::to_string_pretty(v).unwrap_or_default()
+}

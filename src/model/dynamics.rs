@@ -1,0 +1,115 @@
+//! Station and CMG dynamics with the gravity-gradient torque (MODEL.md §2).
+//!
+//! State `x = (σ, ω, h) ∈ R⁹`: MRP of body relative to orbit frame, the
+//! station's inertial angular velocity (rad/s, body components) and the total
+//! CMG momentum (N·m·s, body components). Control `u ∈ R³`: torque the CMGs
+//! exert on the station (N·m, body components).
+
+use nalgebra::{Matrix3, SVector, Vector3};
+
+use super::Real;
+use super::attitude::{dcm, mrp_rate_matrix, orbit_frame_rate};
+
+/// Physical parameters of the station model, in SI units unless built by
+/// [`StationModel::nondimensional`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationModel {
+    /// Inertia tensor `J` (kg·m², body components), symmetric positive definite.
+    pub inertia_kg_m2: Matrix3<f64>,
+    /// `J⁻¹` (1/(kg·m²)), kept beside `J` so the dynamics never inverts.
+    pub inertia_inv: Matrix3<f64>,
+    /// Orbit rate `n` (rad/s).
+    pub orbit_rate_rad_s: f64,
+    /// Whether the gravity-gradient torque `τ_gg` acts.
+    pub gravity_gradient: bool,
+    /// Constant further disturbance torque `w` (N·m, body components).
+    pub disturbance_torque_nm: Vector3<f64>,
+}
+
+impl StationModel {
+    /// A model with inertia `J` (kg·m²) and orbit rate `n` (rad/s).
+    ///
+    /// Returns `None` when `J` is not invertible (the problem file's
+    /// validation rejects such tensors before this is called).
+    pub fn new(
+        inertia_kg_m2: Matrix3<f64>,
+        orbit_rate_rad_s: f64,
+        gravity_gradient: bool,
+        disturbance_torque_nm: Vector3<f64>,
+    ) -> Option<Self> {
+        let inertia_inv = inertia_kg_m2.try_inverse()?;
+        Some(Self {
+            inertia_kg_m2,
+            inertia_inv,
+            orbit_rate_rad_s,
+            gravity_gradient,
+            disturbance_torque_nm,
+        })
+    }
+
+    /// The same model in the nondimensional units of MODEL.md §2:
+    /// `t̄ = n t`, `ω̄ = ω/n`, `J̄ = J/J_ref`, `h̄ = h/(J_ref n)`,
+    /// `ū = u/(J_ref n²)`; the equations keep their shape with `n = 1`.
+    pub fn nondimensional(&self, j_ref_kg_m2: f64) -> Self {
+        let n = self.orbit_rate_rad_s;
+        Self {
+            inertia_kg_m2: self.inertia_kg_m2 / j_ref_kg_m2,
+            inertia_inv: self.inertia_inv * j_ref_kg_m2,
+            orbit_rate_rad_s: 1.0,
+            gravity_gradient: self.gravity_gradient,
+            disturbance_torque_nm: self.disturbance_torque_nm / (j_ref_kg_m2 * n * n),
+        }
+    }
+}
+
+/// Gravity-gradient torque `τ_gg = 3n² c₃ × (J c₃)` (N·m, body components),
+/// `c₃ = C(σ) ẑ` the nadir direction in body components (paper eq. 22).
+pub fn gravity_gradient_torque<T: Real>(
+    sigma: &Vector3<T>,
+    inertia_kg_m2: &Matrix3<f64>,
+    orbit_rate_rad_s: f64,
+) -> Vector3<T> {
+    let c = dcm(sigma);
+    let c3 = Vector3::new(c[(0, 2)], c[(1, 2)], c[(2, 2)]);
+    let jc3 = mat_vec(inertia_kg_m2, &c3);
+    c3.cross(&jc3) * T::from(3.0 * orbit_rate_rad_s * orbit_rate_rad_s)
+}
+
+/// `ẋ = f(x, u)`: kinematics `σ̇ = G(σ)(ω − ω_o(σ))`, station
+/// `J ω̇ = −ω × Jω + u + τ_gg + w` and CMGs `ḣ = −u − ω × h`.
+pub fn state_derivative<T: Real>(
+    model: &StationModel,
+    x: &SVector<T, 9>,
+    u: &Vector3<T>,
+) -> SVector<T, 9> {
+    let sigma = Vector3::new(x[0], x[1], x[2]);
+    let omega = Vector3::new(x[3], x[4], x[5]);
+    let h = Vector3::new(x[6], x[7], x[8]);
+
+    let omega_rel = omega - orbit_frame_rate(&sigma, model.orbit_rate_rad_s);
+    let sigma_dot = mrp_rate_matrix(&sigma) * omega_rel;
+
+    let j_omega = mat_vec(&model.inertia_kg_m2, &omega);
+    let mut torque = -omega.cross(&j_omega) + u;
+    if model.gravity_gradient {
+        torque += gravity_gradient_torque(&sigma, &model.inertia_kg_m2, model.orbit_rate_rad_s);
+    }
+    let w = &model.disturbance_torque_nm;
+    torque += Vector3::new(T::from(w[0]), T::from(w[1]), T::from(w[2]));
+    let omega_dot = mat_vec(&model.inertia_inv, &torque);
+
+    let h_dot = -u - omega.cross(&h);
+
+    let mut xdot = SVector::<T, 9>::zeros();
+    for i in 0..3 {
+        xdot[i] = sigma_dot[i];
+        xdot[3 + i] = omega_dot[i];
+        xdot[6 + i] = h_dot[i];
+    }
+    xdot
+}
+
+/// `M v` for a constant `f64` matrix and a generic vector.
+fn mat_vec<T: Real>(m: &Matrix3<f64>, v: &Vector3<T>) -> Vector3<T> {
+    Vector3::from_fn(|i, _| v[0] * m[(i, 0)] + v[1] * m[(i, 1)] + v[2] * m[(i, 2)])
+}

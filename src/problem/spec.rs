@@ -1,0 +1,388 @@
+//! The problem file as written (MODEL.md §9): serde types, unknown keys
+//! rejected, omitted sections filled with the documented defaults.
+//!
+//! These types hold exactly what the file says; [`super::Problem`] is the
+//! validated, resolved form the rest of the program uses.
+
+use serde::de::Error as _;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use crate::cmg::ArrayKind;
+
+/// A whole problem file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemSpec {
+    /// Short name; default: the file's stem.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Free text; default empty.
+    #[serde(default)]
+    pub description: String,
+    /// The circular orbit (required).
+    pub orbit: OrbitSpec,
+    /// The station's mass properties (required).
+    pub station: StationSpec,
+    /// The maneuver (required).
+    pub maneuver: ManeuverSpec,
+    /// Environment torques; default: none.
+    #[serde(default)]
+    pub environment: EnvironmentSpec,
+    /// The CMG array; default: a five-gyro pyramid with geometric `k`.
+    #[serde(default)]
+    pub cmg: CmgSpec,
+    /// The objective; default: peak momentum.
+    #[serde(default)]
+    pub objective: ObjectiveSpec,
+    /// Path constraints; default: only `|σ| ≤ 1`.
+    #[serde(default)]
+    pub constraints: ConstraintsSpec,
+    /// The LG mesh; default 40 nodes.
+    #[serde(default)]
+    pub transcription: TranscriptionSpec,
+    /// SQP settings.
+    #[serde(default)]
+    pub solver: SolverSpec,
+}
+
+/// `orbit`: exactly one of `rate_rad_s` or `altitude_km`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrbitSpec {
+    /// Orbit rate `n` (rad/s), > 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_rad_s: Option<f64>,
+    /// Circular-orbit altitude (km), > 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub altitude_km: Option<f64>,
+}
+
+/// `station`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StationSpec {
+    /// Principal moments `[Jx, Jy, Jz]` or a full 3×3 tensor of rows (kg·m²).
+    pub inertia_kg_m2: InertiaSpec,
+}
+
+/// Inertia as written: three principal values, or a 3×3 array of rows (kg·m²).
+#[derive(Debug, Clone, PartialEq)]
+pub enum InertiaSpec {
+    /// `[Jx, Jy, Jz]`: the body frame is the principal frame.
+    Principal([f64; 3]),
+    /// Rows of the full symmetric tensor.
+    Full([[f64; 3]; 3]),
+}
+
+/// The maneuver's Euler axis as written.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AxisSpec {
+    /// `yaw` (body z), `roll` (body x) or `pitch` (body y).
+    Named(NamedAxis),
+    /// Any non-zero vector in body components (normalised on use).
+    Vector([f64; 3]),
+}
+
+/// The body axes a maneuver may be named by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NamedAxis {
+    /// Body x.
+    Roll,
+    /// Body y.
+    Pitch,
+    /// Body z.
+    Yaw,
+}
+
+impl NamedAxis {
+    /// The word used in files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            NamedAxis::Roll => "roll",
+            NamedAxis::Pitch => "pitch",
+            NamedAxis::Yaw => "yaw",
+        }
+    }
+
+    /// Body-axis index (x = 0, y = 1, z = 2).
+    pub fn index(self) -> usize {
+        match self {
+            NamedAxis::Roll => 0,
+            NamedAxis::Pitch => 1,
+            NamedAxis::Yaw => 2,
+        }
+    }
+}
+
+/// `maneuver`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManeuverSpec {
+    /// Euler axis: `yaw` | `roll` | `pitch` | `[x, y, z]`.
+    pub axis: AxisSpec,
+    /// Euler angle Φ (deg), in (0, 360].
+    pub angle_deg: f64,
+    /// Duration Δt (s), > 0.
+    pub duration_s: f64,
+    /// Initial MRP σ₀ (orbit to body), `|σ₀| ≤ 1`; default 0 (LVLH-aligned).
+    #[serde(default)]
+    pub initial_mrp: [f64; 3],
+    /// Initial CMG momentum (N·m·s, body); default 0 (the paper's assumption).
+    #[serde(default, rename = "initial_momentum_Nms")]
+    pub initial_momentum_nms: [f64; 3],
+    /// Final CMG momentum (N·m·s, body); default free.
+    #[serde(
+        default,
+        rename = "final_momentum_Nms",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub final_momentum_nms: Option<[f64; 3]>,
+}
+
+/// `environment`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSpec {
+    /// Whether the gravity-gradient torque acts; default false.
+    #[serde(default)]
+    pub gravity_gradient: bool,
+    /// Constant disturbance torque `w` (N·m, body); default 0.
+    #[serde(default, rename = "disturbance_torque_Nm")]
+    pub disturbance_torque_nm: [f64; 3],
+}
+
+/// `cmg`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CmgSpec {
+    /// Array type; default `pyramid5-sgcmg`.
+    #[serde(default = "default_array")]
+    pub array: ArrayKind,
+    /// Number of gyros (only `dgcmg` may choose; default 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub count: Option<usize>,
+    /// Pyramid skew angle β (deg), in (0, 90); default 53.13.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skew_deg: Option<f64>,
+    /// Override of the geometric `k_min`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_min: Option<f64>,
+    /// Override of the geometric `k_max`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_max: Option<f64>,
+    /// `k_CMG` of the gravity-gradient bounds (paper eqs. 30–32); default `k_min`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_gravity_gradient: Option<f64>,
+    /// One gyro's momentum `h0` (N·m·s); when given, `|h| ≤ k_min h0` is
+    /// enforced and the solve becomes an existence check for that hardware.
+    #[serde(default, rename = "h0_Nms")]
+    pub h0_nms: Option<f64>,
+}
+
+fn default_array() -> ArrayKind {
+    ArrayKind::Pyramid5Sgcmg
+}
+
+impl Default for CmgSpec {
+    fn default() -> Self {
+        Self {
+            array: default_array(),
+            count: None,
+            skew_deg: None,
+            k_min: None,
+            k_max: None,
+            k_gravity_gradient: None,
+            h0_nms: None,
+        }
+    }
+}
+
+/// The objectives of MODEL.md §4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObjectiveKind {
+    /// `p + w_u ∫|u|² dt` with `|h(t)| ≤ p`.
+    PeakMomentum,
+    /// `∫|h|² dt`.
+    MomentumEnergy,
+    /// `∫|u|² dt`.
+    TorqueEnergy,
+}
+
+/// `objective`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectiveSpec {
+    /// Default `peak-momentum`.
+    #[serde(default = "default_objective")]
+    pub kind: ObjectiveKind,
+    /// `w_u` (1/(N·m)), ≥ 0; default `1e-3 / (J_ref n²)` with
+    /// `J_ref = trace(J)/3` (ε = 1e-3 in nondimensional units).
+    #[serde(
+        default,
+        rename = "torque_weight_per_Nm",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub torque_weight_per_nm: Option<f64>,
+}
+
+fn default_objective() -> ObjectiveKind {
+    ObjectiveKind::PeakMomentum
+}
+
+impl Default for ObjectiveSpec {
+    fn default() -> Self {
+        Self {
+            kind: default_objective(),
+            torque_weight_per_nm: None,
+        }
+    }
+}
+
+/// `constraints`: each optional.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstraintsSpec {
+    /// `|h| ≤ h_max` (N·m·s).
+    #[serde(default, rename = "momentum_max_Nms")]
+    pub momentum_max_nms: Option<f64>,
+    /// `|u| ≤ u_max` (N·m).
+    #[serde(default, rename = "torque_max_Nm")]
+    pub torque_max_nm: Option<f64>,
+    /// `|σ| ≤ σ_max`; default 1 (the principal MRP set).
+    #[serde(default = "default_mrp_norm_max")]
+    pub mrp_norm_max: f64,
+    /// `|ω_i| ≤ ω_max` (rad/s), each body component.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_max_rad_s: Option<f64>,
+}
+
+fn default_mrp_norm_max() -> f64 {
+    1.0
+}
+
+impl Default for ConstraintsSpec {
+    fn default() -> Self {
+        Self {
+            momentum_max_nms: None,
+            torque_max_nm: None,
+            mrp_norm_max: default_mrp_norm_max(),
+            rate_max_rad_s: None,
+        }
+    }
+}
+
+/// `transcription`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TranscriptionSpec {
+    /// Total LG nodes over all segments, in [3, 500]; default 40 (or the sum
+    /// of `nodes_per_segment`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nodes: Option<usize>,
+    /// Number of equal-length segments; default `ceil(nodes / 5)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments: Option<usize>,
+    /// Per-segment node counts (overrides the equal split).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nodes_per_segment: Option<Vec<usize>>,
+}
+
+/// `solver`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    /// Scaled KKT tolerance, in (0, 1); default 1e-8.
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// SQP iteration limit, ≥ 1; default 200.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: usize,
+}
+
+fn default_tolerance() -> f64 {
+    1e-8
+}
+
+fn default_max_iterations() -> usize {
+    200
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        Self {
+            tolerance: default_tolerance(),
+            max_iterations: default_max_iterations(),
+        }
+    }
+}
+
+// --- hand-written (de)serialisation of the two "either/or" values ---------
+
+fn number_list(v: &serde_json::Value) -> Option<Vec<f64>> {
+    v.as_array()?
+        .iter()
+        .map(serde_json::Value::as_f64)
+        .collect()
+}
+
+impl<'de> Deserialize<'de> for InertiaSpec {
+    fn deserialize<D: Deserializer<'de>>(de: D) -> Result<Self, D::Error> {
+        const EXPECT: &str =
+            "expected three principal moments [Jx, Jy, Jz] or a 3x3 array of rows (kg·m²)";
+        let v = serde_json::Value::deserialize(de)?;
+        let rows = v
+            .as_array()
+            .filter(|r| r.len() == 3)
+            .ok_or_else(|| D::Error::custom(EXPECT))?;
+        if let Some(p) = number_list(&v) {
+            return Ok(InertiaSpec::Principal([p[0], p[1], p[2]]));
+        }
+        let mut m = [[0.0; 3]; 3];
+        for (i, row) in rows.iter().enumerate() {
+            let r = number_list(row)
+                .filter(|r| r.len() == 3)
+                .ok_or_else(|| D::Error::custom(EXPECT))?;
+            m[i] = [r[0], r[1], r[2]];
+        }
+        Ok(InertiaSpec::Full(m))
+    }
+}
+
+impl Serialize for InertiaSpec {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            InertiaSpec::Principal(p) => p.serialize(s),
+            InertiaSpec::Full(m) => m.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for AxisSpec {
+    fn deserialize<D: Deserializer<'de>>(de: D) -> Result<Self, D::Error> {
+        const EXPECT: &str = "expected \"yaw\", \"roll\", \"pitch\" or a 3-vector [x, y, z]";
+        let v = serde_json::Value::deserialize(de)?;
+        if let Some(word) = v.as_str() {
+            return match word {
+                "yaw" => Ok(AxisSpec::Named(NamedAxis::Yaw)),
+                "roll" => Ok(AxisSpec::Named(NamedAxis::Roll)),
+                "pitch" => Ok(AxisSpec::Named(NamedAxis::Pitch)),
+                other => Err(D::Error::custom(format!("{EXPECT}, got \"{other}\""))),
+            };
+        }
+        match number_list(&v) {
+            Some(a) if a.len() == 3 => Ok(AxisSpec::Vector([a[0], a[1], a[2]])),
+            _ => Err(D::Error::custom(format!("{EXPECT}, got {v}"))),
+        }
+    }
+}
+
+impl Serialize for AxisSpec {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            AxisSpec::Named(a) => a.serialize(s),
+            AxisSpec::Vector(v) => v.serialize(s),
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! Problem files: every shipped file loads; every malformed one is rejected
+//! by the binary with exit code 2 and one line naming the file and key path.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use zpm::Problem;
+
+fn zpm() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_zpm"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// (file in tests/malformed, key path the error must name)
+const MALFORMED: &[(&str, &str)] = &[
+    ("angle_too_large", "maneuver.angle_deg"),
+    ("angle_zero", "maneuver.angle_deg"),
+    ("asymmetric_tensor", "station.inertia_kg_m2[0][1]"),
+    ("both_rate_and_altitude", "orbit"),
+    ("duration_is_string", "maneuver.duration_s"),
+    ("inertia_wrong_shape", "station.inertia_kg_m2"),
+    ("k_min_above_k_max", "cmg.k_min"),
+    ("missing_duration", "maneuver.duration_s"),
+    ("missing_orbit", "orbit"),
+    ("negative_duration", "maneuver.duration_s"),
+    ("negative_h0", "cmg.h0_Nms"),
+    ("negative_moment", "station.inertia_kg_m2[0]"),
+    ("nodes_not_integer", "transcription.nodes"),
+    ("nodes_too_few", "transcription.nodes"),
+    ("nodes_too_many", "transcription.nodes"),
+    ("not_positive_definite", "station.inertia_kg_m2"),
+    ("number_overflow", "maneuver.duration_s"),
+    ("syntax_error", "orbit"),
+    ("tolerance_out_of_range", "solver.tolerance"),
+    ("too_many_segments", "transcription.segments"),
+    ("trailing_garbage", "(document)"),
+    ("triangle_violated", "station.inertia_kg_m2"),
+    ("unknown_array", "cmg.array"),
+    ("unknown_axis", "maneuver.axis"),
+    ("unknown_key", "maneuver.duraton_s"),
+    ("unknown_section", "thrusters"),
+    ("zero_axis", "maneuver.axis"),
+    ("zero_orbit_rate", "orbit.rate_rad_s"),
+];
+
+#[test]
+fn every_malformed_file_is_listed() {
+    let mut on_disk: Vec<String> = std::fs::read_dir(root().join("tests/malformed"))
+        .unwrap()
+        .map(|e| {
+            e.unwrap()
+                .path()
+                .file_stem()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    on_disk.sort();
+    let mut listed: Vec<String> = MALFORMED.iter().map(|(f, _)| f.to_string()).collect();
+    listed.sort();
+    assert_eq!(on_disk, listed);
+    assert!(listed.len() >= 12);
+}
+
+#[test]
+fn malformed_files_exit_2_naming_file_and_key() {
+    for (stem, key) in MALFORMED {
+        let rel = format!("tests/malformed/{stem}.json");
+        let out = zpm()
+            .current_dir(root())
+            .args(["bounds", &rel])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{stem}: exit {:?}, stderr {err}",
+            out.status
+        );
+        assert!(
+            out.stdout.is_empty(),
+            "{stem}: printed {:?}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{stem}: not one line: {err}"
+        );
+        let want = format!("{rel}: {key}: ");
+        assert!(err.contains(&want), "{stem}: expected `{want}` in {err}");
+        assert!(!err.contains("panicked"), "{stem}: {err}");
+    }
+}
+
+#[test]
+fn missing_file_exits_2() {
+    let out = zpm()
+        .args(["bounds", "no/such/file.json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no/such/file.json: (file): cannot read"),
+        "{err}"
+    );
+}
+
+#[test]
+fn table2_with_a_bad_problem_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("zpm-t2-{}", std::process::id()));
+    let probs = dir.join("problems");
+    let out_dir = dir.join("results");
+    std::fs::create_dir_all(&probs).unwrap();
+    for e in std::fs::read_dir(root().join("problems")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, probs.join(p.file_name().unwrap())).unwrap();
+    }
+    std::fs::write(probs.join("pitch180_gg.json"), "{\"orbit\": 3}").unwrap();
+    let out = zpm()
+        .args(["table2", "--problems"])
+        .arg(&probs)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("pitch180_gg.json: orbit: "));
+    assert!(!out_dir.exists(), "table2 wrote output despite bad input");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn shipped() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("problems"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn shipped_problems_load_and_round_trip() {
+    let files = shipped();
+    assert!(files.len() >= 14, "{files:?}");
+    for f in &files {
+        let p = Problem::load(f).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(p.name, f.file_stem().unwrap().to_string_lossy());
+        // Serialising the parsed spec and reading it back gives the same problem.
+        let text = serde_json::to_string(&p.spec).unwrap();
+        let q = Problem::from_json_str(f, &text).unwrap();
+        assert_eq!(p, q, "{}", f.display());
+    }
+}
+
+#[test]
+fn paper_problems_hold_the_worked_example() {
+    for f in shipped() {
+        let stem = f.file_stem().unwrap().to_string_lossy().into_owned();
+        let base = stem.trim_end_matches("_gg");
+        if ![
+            "yaw90", "roll90", "pitch90", "yaw180", "roll180", "pitch180",
+        ]
+        .contains(&base)
+        {
+            continue;
+        }
+        let p = Problem::load(&f).unwrap();
+        assert_eq!(p.orbit_rate_rad_s, 0.0011);
+        assert_eq!(p.maneuver.duration_s, 6000.0);
+        assert_eq!(p.inertia_kg_m2.diagonal().as_slice(), &[3e6, 5e6, 8e6]);
+        assert!(p.principal);
+        assert_eq!(p.cmg.kind, zpm::cmg::ArrayKind::Pyramid5Sgcmg);
+        assert_eq!(p.cmg.k_min, 4.35);
+        assert_eq!(p.total_nodes(), 40);
+        assert_eq!(p.torque_weight_per_nm, 8.264e-4);
+        assert_eq!(p.gravity_gradient, stem.ends_with("_gg"));
+        // The weight is ε = 1e-3 in nondimensional units with J_ref = 1e6.
+        let eps = p.torque_weight_per_nm * 1e6 * 0.0011f64.powi(2);
+        assert!((eps - 1e-3).abs() < 1e-6, "{eps}");
+    }
+}
+
+#[test]
+fn defaults_fill_omitted_sections() {
+    let text = r#"{
+        "orbit": {"altitude_km": 400},
+        "station": {"inertia_kg_m2": [3e6, 5e6, 8e6]},
+        "maneuver": {"axis": [0, 0, 2], "angle_deg": 90, "duration_s": 6000}
+    }"#;
+    let p = Problem::from_json_str(Path::new("mini.json"), text).unwrap();
+    assert_eq!(p.name, "mini");
+    assert!(!p.gravity_gradient);
+    assert_eq!(p.cmg.kind, zpm::cmg::ArrayKind::Pyramid5Sgcmg);
+    assert_eq!(p.cmg.k_min_source, zpm::problem::KSource::Geometry);
+    assert_eq!(p.total_nodes(), 40);
+    assert_eq!(p.nodes_per_segment.len(), 8);
+    assert_eq!(p.constraints.mrp_norm_max, 1.0);
+    assert_eq!(p.solver.max_iterations, 200);
+    assert!((p.maneuver.axis - nalgebra::Vector3::z()).norm() < 1e-15);
+    assert!((p.maneuver.sigma_f[2] - (std::f64::consts::PI / 8.0).tan()).abs() < 1e-15);
+}
+
+#[test]
+fn uneven_meshes_split_evenly() {
+    assert_eq!(zpm::problem::split_nodes(40, 8), vec![5; 8]);
+    assert_eq!(zpm::problem::split_nodes(10, 3), vec![4, 3, 3]);
+}
+
+#[test]
+fn full_turn_maps_to_identity_in_the_principal_set() {
+    let text = r#"{
+        "orbit": {"rate_rad_s": 0.0011},
+        "station": {"inertia_kg_m2": [3e6, 5e6, 8e6]},
+        "maneuver": {"axis": "roll", "angle_deg": 360, "duration_s": 6000}
+    }"#;
+    let p = Problem::from_json_str(Path::new("turn.json"), text).unwrap();
+    assert!(p.maneuver.sigma_f.norm() < 1e-12);
+}
