@@ -226,12 +226,12 @@ fn cmd_envelope(
         "pyramid5-sgcmg" => ArrayKind::Pyramid5Sgcmg,
         _ => ArrayKind::Dgcmg,
     };
-    if let (Some(n), Some(fixed)) = (count, kind.fixed_count()) {
-        if n != fixed {
-            return Err(ZpmError::Usage(format!(
-                "--count: expected {fixed} for {array} (or omit it), got {n}"
-            )));
-        }
+    if let (Some(n), Some(fixed)) = (count, kind.fixed_count())
+        && n != fixed
+    {
+        return Err(ZpmError::Usage(format!(
+            "--count: expected {fixed} for {array} (or omit it), got {n}"
+        )));
     }
     if count == Some(0) {
         return Err(ZpmError::Usage(

@@ -483,16 +483,16 @@ impl Validator<'_> {
     }
 
     fn cmg(&self, c: &CmgSpec) -> Result<Cmg, InputError> {
-        if let (Some(n), Some(fixed)) = (c.count, c.array.fixed_count()) {
-            if n != fixed {
-                return Err(self.err(
-                    "cmg.count",
-                    format!(
-                        "expected {fixed} for {} (or omit it), got {n}",
-                        c.array.as_str()
-                    ),
-                ));
-            }
+        if let (Some(n), Some(fixed)) = (c.count, c.array.fixed_count())
+            && n != fixed
+        {
+            return Err(self.err(
+                "cmg.count",
+                format!(
+                    "expected {fixed} for {} (or omit it), got {n}",
+                    c.array.as_str()
+                ),
+            ));
         }
         if c.array == ArrayKind::Dgcmg && c.count == Some(0) {
             return Err(self.err("cmg.count", "expected at least one gyro, got 0"));
@@ -577,24 +577,24 @@ impl Validator<'_> {
             }
             let total: usize = per.iter().sum();
             check_total("transcription.nodes_per_segment", total)?;
-            if let Some(n) = t.nodes {
-                if n != total {
-                    return Err(self.err(
-                        "transcription.nodes",
-                        format!("expected the sum of nodes_per_segment ({total}), got {n}"),
-                    ));
-                }
+            if let Some(n) = t.nodes
+                && n != total
+            {
+                return Err(self.err(
+                    "transcription.nodes",
+                    format!("expected the sum of nodes_per_segment ({total}), got {n}"),
+                ));
             }
-            if let Some(k) = t.segments {
-                if k != per.len() {
-                    return Err(self.err(
-                        "transcription.segments",
-                        format!(
-                            "expected the length of nodes_per_segment ({}), got {k}",
-                            per.len()
-                        ),
-                    ));
-                }
+            if let Some(k) = t.segments
+                && k != per.len()
+            {
+                return Err(self.err(
+                    "transcription.segments",
+                    format!(
+                        "expected the length of nodes_per_segment ({}), got {k}",
+                        per.len()
+                    ),
+                ));
             }
             return Ok(per.clone());
         }

@@ -1,0 +1,368 @@
+//! The conic QP backend: Clarabel, set up once per sparsity pattern and
+//! refilled through its data-update API so its symbolic factorisation is
+//! kept across SQP iterations.
+//!
+//! Subproblem in the step `d`:
+//!
+//! ```text
+//! min ½ dᵀ P d + qᵀ d
+//! s.t. J_E d = −c_E            (zero cone)
+//!      J_I d ≤ −c_I            (nonnegative cone)
+//!      l − y ≤ d ≤ u − y       (nonnegative cone, finite bounds only)
+//!      (a₀ᵀ(y+d) + b₀, (aᵢᵀ(y+d) + bᵢ)ᵢ) ∈ SOC   (exact cones)
+//! ```
+//!
+//! Clarabel solves `A d + s = b, s ∈ K` with `P d + q + Aᵀ z = 0`, so the
+//! duals `z` are the multipliers of `L = f + λᵀ c_E + μᵀ c_I + …` directly.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use crate::sparse::Pattern;
+use crate::transcription::ConeInstance;
+
+/// Which sparse LDLᵀ factorisation Clarabel uses for its KKT system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KktSolver {
+    /// QDLDL (Clarabel's default).
+    #[default]
+    Qdldl,
+    /// faer's supernodal LDLᵀ (`faer-sparse` feature).
+    Faer,
+}
+
+impl KktSolver {
+    fn name(self) -> &'static str {
+        match self {
+            KktSolver::Qdldl => "qdldl",
+            KktSolver::Faer => "faer",
+        }
+    }
+}
+
+/// Outcome of one subproblem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpStatus {
+    /// Solved (or almost) to tolerance.
+    Solved,
+    /// Proven primal infeasible.
+    Infeasible,
+    /// Proven unbounded (dual infeasible).
+    Unbounded,
+    /// Iteration limit, insufficient progress or numerical trouble.
+    Failed,
+}
+
+/// The QP's rows and their Clarabel description.
+pub struct QpBackend {
+    n: usize,
+    m_eq: usize,
+    m_ineq: usize,
+    /// `(variable, +1 upper | −1 lower)` of each bound row.
+    bound_rows: Vec<(usize, f64)>,
+    cones: Vec<ConeInstance>,
+    p_pattern: Pattern,
+    a_pattern: Pattern,
+    /// Constant A triplet values after the Jacobian part.
+    a_const: Vec<f64>,
+    n_jac: usize,
+    clarabel_cones: Vec<SupportedConeT<f64>>,
+    kkt: KktSolver,
+    tolerance: f64,
+    solver: Option<DefaultSolver<f64>>,
+    /// Stored P values (CSC order).
+    pub p_nz: Vec<f64>,
+    /// Stored A values (CSC order).
+    pub a_nz: Vec<f64>,
+    /// `q`.
+    pub q: Vec<f64>,
+    /// `b`.
+    pub b: Vec<f64>,
+}
+
+/// A subproblem solution.
+#[derive(Debug, Clone)]
+pub struct QpSolution {
+    /// Status.
+    pub status: QpStatus,
+    /// Step `d`.
+    pub d: Vec<f64>,
+    /// Duals `z` (all rows).
+    pub z: Vec<f64>,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+impl QpBackend {
+    /// Rows for `n` variables with `m_eq` equality and `m_ineq` inequality
+    /// constraint rows whose Jacobian has the triplet pattern
+    /// `(jac_rows, jac_cols)`; bounds `lower`/`upper` (finite ones become
+    /// rows); cones; the Hessian pattern `(hess_rows, hess_cols)` (upper).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        n: usize,
+        m_eq: usize,
+        m_ineq: usize,
+        jac_rows: &[usize],
+        jac_cols: &[usize],
+        lower: &[f64],
+        upper: &[f64],
+        cones: &[ConeInstance],
+        hess_rows: &[usize],
+        hess_cols: &[usize],
+        kkt: KktSolver,
+        tolerance: f64,
+    ) -> Self {
+        let mut rows = jac_rows.to_vec();
+        let mut cols = jac_cols.to_vec();
+        let mut a_const = Vec::new();
+        let mut r = m_eq + m_ineq;
+        let mut bound_rows = Vec::new();
+        for i in 0..n {
+            if upper[i].is_finite() {
+                rows.push(r);
+                cols.push(i);
+                a_const.push(1.0);
+                bound_rows.push((i, 1.0));
+                r += 1;
+            }
+            if lower[i].is_finite() {
+                rows.push(r);
+                cols.push(i);
+                a_const.push(-1.0);
+                bound_rows.push((i, -1.0));
+                r += 1;
+            }
+        }
+        let mut clarabel_cones = Vec::new();
+        if m_eq > 0 {
+            clarabel_cones.push(SupportedConeT::ZeroConeT(m_eq));
+        }
+        if m_ineq + bound_rows.len() > 0 {
+            clarabel_cones.push(SupportedConeT::NonnegativeConeT(m_ineq + bound_rows.len()));
+        }
+        for c in cones {
+            for row in &c.rows {
+                for &(col, coef) in row {
+                    rows.push(r);
+                    cols.push(col);
+                    a_const.push(-coef);
+                }
+                r += 1;
+            }
+            clarabel_cones.push(SupportedConeT::SecondOrderConeT(c.rows.len()));
+        }
+        let m = r;
+        let a_pattern = Pattern::new(m, n, &rows, &cols);
+        let p_pattern = Pattern::new(n, n, hess_rows, hess_cols);
+        Self {
+            n,
+            m_eq,
+            m_ineq,
+            bound_rows,
+            cones: cones.to_vec(),
+            p_nz: vec![0.0; p_pattern.nnz()],
+            a_nz: vec![0.0; a_pattern.nnz()],
+            q: vec![0.0; n],
+            b: vec![0.0; m],
+            p_pattern,
+            a_pattern,
+            a_const,
+            n_jac: jac_rows.len(),
+            clarabel_cones,
+            kkt,
+            tolerance,
+            solver: None,
+        }
+    }
+
+    /// Total rows.
+    pub fn rows(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Rows of the nonnegative cone (inequalities and bounds).
+    pub fn ineq_rows(&self) -> std::ops::Range<usize> {
+        self.m_eq..self.m_eq + self.m_ineq + self.bound_rows.len()
+    }
+
+    /// SOC row blocks.
+    pub fn cone_blocks(&self) -> Vec<std::ops::Range<usize>> {
+        let mut r = self.m_eq + self.m_ineq + self.bound_rows.len();
+        self.cones
+            .iter()
+            .map(|c| {
+                let b = r..r + c.rows.len();
+                r += c.rows.len();
+                b
+            })
+            .collect()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    /// Load the subproblem at `y`: Hessian values (pattern order), gradient,
+    /// Jacobian values (pattern order), constraint values, bounds.
+    pub fn load(
+        &mut self,
+        hess: &[f64],
+        gradient: &[f64],
+        jacobian: &[f64],
+        constraints: &[f64],
+        y: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+    ) {
+        self.p_pattern.fill(hess, &mut self.p_nz);
+        let mut a = Vec::with_capacity(self.n_jac + self.a_const.len());
+        a.extend_from_slice(jacobian);
+        a.extend_from_slice(&self.a_const);
+        self.a_pattern.fill(&a, &mut self.a_nz);
+        self.q.copy_from_slice(gradient);
+        self.set_rhs(constraints, y, lower, upper);
+    }
+
+    /// Set `b` from constraint values `constraints` (a second-order
+    /// correction passes `c(y + d) − J d`) and the point `y`.
+    pub fn set_rhs(&mut self, constraints: &[f64], y: &[f64], lower: &[f64], upper: &[f64]) {
+        let mc = self.m_eq + self.m_ineq;
+        for r in 0..mc {
+            self.b[r] = -constraints[r];
+        }
+        let mut r = mc;
+        for &(i, sign) in &self.bound_rows {
+            self.b[r] = if sign > 0.0 {
+                upper[i] - y[i]
+            } else {
+                y[i] - lower[i]
+            };
+            r += 1;
+        }
+        for c in &self.cones {
+            for (row, k) in c.rows.iter().zip(&c.constants) {
+                self.b[r] = row.iter().map(|(col, coef)| coef * y[*col]).sum::<f64>() + k;
+                r += 1;
+            }
+        }
+    }
+
+    fn settings(&self) -> DefaultSettings<f64> {
+        let tol = self.tolerance;
+        DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .direct_solve_method(self.kkt.name().into())
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            .tol_ktratio(tol.max(1e-10))
+            .max_iter(400)
+            .build()
+            .unwrap_or_default()
+    }
+
+    /// Solve the loaded subproblem.
+    pub fn solve(&mut self) -> QpSolution {
+        if self.solver.is_none() {
+            let p = CscMatrix::new(
+                self.n,
+                self.n,
+                self.p_pattern.colptr.clone(),
+                self.p_pattern.rowval.clone(),
+                self.p_nz.clone(),
+            );
+            let a = CscMatrix::new(
+                self.rows(),
+                self.n,
+                self.a_pattern.colptr.clone(),
+                self.a_pattern.rowval.clone(),
+                self.a_nz.clone(),
+            );
+            match DefaultSolver::new(
+                &p,
+                &self.q,
+                &a,
+                &self.b,
+                &self.clarabel_cones,
+                self.settings(),
+            ) {
+                Ok(s) => self.solver = Some(s),
+                Err(_) => return self.failed(),
+            }
+        } else if let Some(s) = self.solver.as_mut() {
+            let ok = s.update_P(&self.p_nz).is_ok()
+                && s.update_A(&self.a_nz).is_ok()
+                && s.update_q(&self.q).is_ok()
+                && s.update_b(&self.b).is_ok();
+            if !ok {
+                self.solver = None;
+                return self.solve();
+            }
+        }
+        let Some(s) = self.solver.as_mut() else {
+            return self.failed();
+        };
+        s.solve();
+        let sol = &s.solution;
+        if std::env::var_os("ZPM_QP_DEBUG").is_some() {
+            eprintln!(
+                "qp: {:?} iters {} info {}",
+                sol.status, sol.iterations, s.info.iterations
+            );
+        }
+        let status = match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Solved,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                QpStatus::Infeasible
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                QpStatus::Unbounded
+            }
+            _ => QpStatus::Failed,
+        };
+        QpSolution {
+            status,
+            d: sol.x.clone(),
+            z: sol.z.clone(),
+            iterations: s.info.iterations,
+        }
+    }
+
+    fn failed(&self) -> QpSolution {
+        QpSolution {
+            status: QpStatus::Failed,
+            d: vec![0.0; self.n],
+            z: vec![0.0; self.rows()],
+            iterations: 0,
+        }
+    }
+
+    /// `q + Aᵀ z` (the QP's Lagrangian gradient at `d = 0`).
+    pub fn lagrangian_gradient(&self, z: &[f64]) -> Vec<f64> {
+        let mut g = self.q.clone();
+        self.a_pattern.tr_mul_add(&self.a_nz, z, &mut g);
+        g
+    }
+
+    /// `A d`.
+    pub fn a_times(&self, d: &[f64]) -> Vec<f64> {
+        let mut r = vec![0.0; self.rows()];
+        self.a_pattern.mul_add(&self.a_nz, d, &mut r);
+        r
+    }
+
+    /// `dᵀ P d` (P stored as its upper triangle).
+    pub fn quad_form(&self, d: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for c in 0..self.n {
+            for p in self.p_pattern.colptr[c]..self.p_pattern.colptr[c + 1] {
+                let r = self.p_pattern.rowval[p];
+                let v = self.p_nz[p] * d[r] * d[c];
+                s += if r == c { v } else { 2.0 * v };
+            }
+        }
+        s
+    }
+}

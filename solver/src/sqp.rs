@@ -1,0 +1,632 @@
+//! The SQP loop: convexified exact-Hessian subproblems with exact cones,
+//! an ℓ1 exact-penalty merit function with backtracking and a second-order
+//! correction, and termination on scaled KKT residuals.
+
+use std::time::Instant;
+
+use crate::problem::Derivatives;
+use crate::qp::{KktSolver, QpBackend, QpStatus};
+use crate::transcription::{Evaluation, Transcription};
+
+/// SQP settings: one flat struct with defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Tolerance on the scaled KKT residuals (feasibility, stationarity,
+    /// complementarity).
+    pub tolerance: f64,
+    /// Iteration limit (subproblems solved).
+    pub max_iterations: usize,
+    /// Print the iteration log to stderr.
+    pub verbose: bool,
+    /// Clarabel's KKT factorisation.
+    pub kkt_solver: KktSolver,
+    /// Armijo constant η of the line search.
+    pub armijo: f64,
+    /// Smallest step length before the line search fails.
+    pub min_step: f64,
+    /// Diagonal added to the convexified Hessian (scaled variables).
+    pub proximal: f64,
+    /// Try a second-order correction when the full step is rejected.
+    pub second_order_correction: bool,
+    /// Choose objective and row scales from the initial guess's derivatives.
+    pub autoscale: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-8,
+            max_iterations: 200,
+            verbose: false,
+            kkt_solver: KktSolver::Qdldl,
+            armijo: 1e-4,
+            min_step: 1e-10,
+            proximal: 1e-8,
+            second_order_correction: true,
+            autoscale: true,
+        }
+    }
+}
+
+/// How an SQP run ended: numerical outcomes are statuses, never errors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// KKT residuals below tolerance.
+    Converged,
+    /// Iteration limit reached.
+    IterationLimit,
+    /// No acceptable step along the search direction.
+    LineSearchFailed,
+    /// A subproblem was proven infeasible: the problem is likely infeasible.
+    SubproblemInfeasible,
+    /// The subproblem solver failed, or the functions returned non-finite values.
+    NumericalError,
+}
+
+impl Status {
+    /// Lower-case name for logs and files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::IterationLimit => "iteration-limit",
+            Status::LineSearchFailed => "line-search-failed",
+            Status::SubproblemInfeasible => "subproblem-infeasible",
+            Status::NumericalError => "numerical-error",
+        }
+    }
+}
+
+/// Scaled KKT residuals at the returned point.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Residuals {
+    /// Largest constraint violation (equalities, inequalities, bounds, cones).
+    pub feasibility: f64,
+    /// `‖∇f + Aᵀz‖∞ / s_d`.
+    pub stationarity: f64,
+    /// Largest `|zᵢ sᵢ|` (and `zᵀs` per cone) `/ s_d`.
+    pub complementarity: f64,
+}
+
+impl Residuals {
+    /// The largest of the three.
+    pub fn max(&self) -> f64 {
+        self.feasibility
+            .max(self.stationarity)
+            .max(self.complementarity)
+    }
+}
+
+/// One line of the iteration log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationLog {
+    /// Iteration (1-based).
+    pub iteration: usize,
+    /// Objective (scaled) at the start of the iteration.
+    pub objective: f64,
+    /// `‖c‖∞` (scaled).
+    pub constraint_violation: f64,
+    /// Largest KKT residual.
+    pub kkt: f64,
+    /// `‖d‖∞`.
+    pub step_norm: f64,
+    /// Accepted step length (1 for a second-order correction).
+    pub step_length: f64,
+    /// Interior-point iterations of the subproblem(s).
+    pub qp_iterations: u32,
+    /// Wall time of the iteration (ms).
+    pub milliseconds: f64,
+}
+
+/// Where the time went (s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Timing {
+    /// Function values, gradients and Jacobians.
+    pub derivatives: f64,
+    /// Hessians and their convexification.
+    pub hessian: f64,
+    /// Subproblem assembly (values into the QP).
+    pub assembly: f64,
+    /// Subproblem solves.
+    pub qp: f64,
+    /// Line search function evaluations.
+    pub line_search: f64,
+    /// Everything.
+    pub total: f64,
+}
+
+/// Result of an SQP run.
+#[derive(Debug, Clone)]
+pub struct SqpResult {
+    /// Outcome.
+    pub status: Status,
+    /// Subproblems solved.
+    pub iterations: usize,
+    /// Final point (scaled variables).
+    pub y: Vec<f64>,
+    /// Multipliers of the constraint rows (equalities, then inequalities).
+    pub lambda: Vec<f64>,
+    /// Objective (scaled).
+    pub objective: f64,
+    /// Residuals at `y`.
+    pub residuals: Residuals,
+    /// Log.
+    pub log: Vec<IterationLog>,
+    /// Timing.
+    pub timing: Timing,
+    /// Total interior-point iterations.
+    pub qp_iterations: u64,
+}
+
+struct Merit {
+    rho: f64,
+}
+
+impl Merit {
+    fn violation<D: Derivatives>(tr: &Transcription<'_, D>, c: &[f64], y: &[f64]) -> (f64, f64) {
+        let mut l1 = 0.0;
+        let mut linf: f64 = 0.0;
+        for (r, v) in c.iter().enumerate() {
+            let viol = if r < tr.m_eq { v.abs() } else { v.max(0.0) };
+            l1 += viol;
+            linf = linf.max(viol);
+        }
+        for i in 0..y.len() {
+            let viol = (tr.lower[i] - y[i]).max(y[i] - tr.upper[i]).max(0.0);
+            l1 += viol;
+            linf = linf.max(viol);
+        }
+        for cone in &tr.cones {
+            let vals: Vec<f64> = cone
+                .rows
+                .iter()
+                .zip(&cone.constants)
+                .map(|(row, k)| row.iter().map(|(c, a)| a * y[*c]).sum::<f64>() + k)
+                .collect();
+            let norm = vals[1..].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let viol = (norm - vals[0]).max(0.0);
+            l1 += viol;
+            linf = linf.max(viol);
+        }
+        (l1, linf)
+    }
+
+    fn value(&self, f: f64, viol_l1: f64) -> f64 {
+        f + self.rho * viol_l1
+    }
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a, x| a.max(x.abs()))
+}
+
+fn all_finite(ev: &Evaluation) -> bool {
+    ev.objective.is_finite()
+        && ev.constraints.iter().all(|v| v.is_finite())
+        && ev.gradient.iter().all(|v| v.is_finite())
+        && ev.jacobian.iter().all(|v| v.is_finite())
+}
+
+/// The elastic (ℓ1-relaxed) subproblem used when the linearisation is
+/// inconsistent: slacks `v, w ≥ 0` on the equalities and `t ≥ 0` on the
+/// inequalities, `min ½dᵀPd + gᵀd + ρ_e Σ(v + w + t)`; bounds and cones stay
+/// exact. Its optimal slack sum is the least linearised violation.
+struct Elastic {
+    qp: QpBackend,
+    n: usize,
+    n_slack: usize,
+    slack_jac: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl Elastic {
+    fn new<D: Derivatives>(tr: &Transcription<'_, D>, kkt: KktSolver, tol: f64) -> Self {
+        let n = tr.n;
+        let n_slack = 2 * tr.m_eq + tr.m_ineq;
+        let mut rows = tr.jac_rows.clone();
+        let mut cols = tr.jac_cols.clone();
+        let mut slack_jac = Vec::with_capacity(n_slack);
+        for r in 0..tr.m_eq {
+            rows.extend([r, r]);
+            cols.extend([n + r, n + tr.m_eq + r]);
+            slack_jac.extend([-1.0, 1.0]);
+        }
+        for i in 0..tr.m_ineq {
+            rows.push(tr.m_eq + i);
+            cols.push(n + 2 * tr.m_eq + i);
+            slack_jac.push(-1.0);
+        }
+        let mut lower = tr.lower.clone();
+        let mut upper = tr.upper.clone();
+        lower.extend(std::iter::repeat_n(0.0, n_slack));
+        upper.extend(std::iter::repeat_n(f64::INFINITY, n_slack));
+        let mut hr = tr.hess_rows.clone();
+        let mut hc = tr.hess_cols.clone();
+        hr.extend(n..n + n_slack);
+        hc.extend(n..n + n_slack);
+        let qp = QpBackend::new(
+            n + n_slack,
+            tr.m_eq,
+            tr.m_ineq,
+            &rows,
+            &cols,
+            &lower,
+            &upper,
+            &tr.cones,
+            &hr,
+            &hc,
+            kkt,
+            tol,
+        );
+        Self {
+            qp,
+            n,
+            n_slack,
+            slack_jac,
+            lower,
+            upper,
+        }
+    }
+
+    /// Solve at `y`; returns the step, the duals of the constraint rows and
+    /// the least linearised ℓ1 violation.
+    fn solve(
+        &mut self,
+        hess: &[f64],
+        ev: &Evaluation,
+        y: &[f64],
+        rho: f64,
+        prox: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64, u32)> {
+        let mut h = hess.to_vec();
+        h.extend(std::iter::repeat_n(prox, self.n_slack));
+        let mut g = ev.gradient.clone();
+        g.extend(std::iter::repeat_n(rho, self.n_slack));
+        let mut j = ev.jacobian.clone();
+        j.extend_from_slice(&self.slack_jac);
+        let mut ye = y.to_vec();
+        ye.extend(std::iter::repeat_n(0.0, self.n_slack));
+        self.qp
+            .load(&h, &g, &j, &ev.constraints, &ye, &self.lower, &self.upper);
+        let sol = self.qp.solve();
+        if sol.status != QpStatus::Solved {
+            return None;
+        }
+        let slack: f64 = sol.d[self.n..].iter().map(|v| v.max(0.0)).sum();
+        Some((sol.d[..self.n].to_vec(), sol.z, slack, sol.iterations))
+    }
+}
+
+/// Mutable state of one SQP run.
+struct Run {
+    start: Instant,
+    timing: Timing,
+    log: Vec<IterationLog>,
+    residuals: Residuals,
+    qp_iterations: u64,
+}
+
+impl Run {
+    fn finish(
+        self,
+        status: Status,
+        iterations: usize,
+        y: Vec<f64>,
+        lambda: Vec<f64>,
+        objective: f64,
+    ) -> SqpResult {
+        let mut timing = self.timing;
+        timing.total = self.start.elapsed().as_secs_f64();
+        SqpResult {
+            status,
+            iterations,
+            y,
+            lambda,
+            objective,
+            residuals: self.residuals,
+            log: self.log,
+            timing,
+            qp_iterations: self.qp_iterations,
+        }
+    }
+
+    fn record(&mut self, entry: IterationLog, verbose: bool) {
+        if verbose {
+            print_log(&entry);
+        }
+        self.log.push(entry);
+    }
+}
+
+/// Run SQP on a transcription from the scaled point `y0`.
+pub fn solve<D: Derivatives>(
+    tr: &mut Transcription<'_, D>,
+    y0: Vec<f64>,
+    settings: &Settings,
+) -> SqpResult {
+    let mut run = Run {
+        start: Instant::now(),
+        timing: Timing::default(),
+        log: Vec::new(),
+        residuals: Residuals::default(),
+        qp_iterations: 0,
+    };
+    let mut y = y0;
+    if settings.autoscale {
+        tr.autoscale(&y);
+    }
+    let clock = Instant::now();
+    let mut ev = tr.evaluate(&y, true);
+    run.timing.derivatives += clock.elapsed().as_secs_f64();
+    let mcon = tr.m_eq + tr.m_ineq;
+    let qp_tol = (0.1 * settings.tolerance).clamp(1e-11, 1e-8);
+    let mut qp = QpBackend::new(
+        tr.n,
+        tr.m_eq,
+        tr.m_ineq,
+        &tr.jac_rows,
+        &tr.jac_cols,
+        &tr.lower,
+        &tr.upper,
+        &tr.cones,
+        &tr.hess_rows,
+        &tr.hess_cols,
+        settings.kkt_solver,
+        qp_tol,
+    );
+    let mut elastic: Option<Elastic> = None;
+    let mut lambda = vec![0.0; mcon];
+    let mut merit = Merit { rho: 1.0 };
+    let mut prox = settings.proximal;
+    if settings.verbose {
+        eprintln!(
+            "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9}",
+            "iter", "objective", "|c|inf", "kkt", "|d|inf", "alpha", "qp", "ms"
+        );
+    }
+    if !all_finite(&ev) {
+        return run.finish(Status::NumericalError, 0, y, lambda, ev.objective);
+    }
+
+    for iter in 1..=settings.max_iterations {
+        let it_clock = Instant::now();
+        let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, &y);
+        run.residuals.feasibility = viol_inf;
+
+        // Subproblem at y with the current multiplier estimate.
+        let clock = Instant::now();
+        let mut hess = tr.hessian(&y, &lambda, prox);
+        run.timing.hessian += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
+        qp.load(
+            &hess,
+            &ev.gradient,
+            &ev.jacobian,
+            &ev.constraints,
+            &y,
+            &tr.lower,
+            &tr.upper,
+        );
+        run.timing.assembly += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
+        let mut sol = qp.solve();
+        let mut qp_its = sol.iterations;
+        // An unbounded or failed subproblem: more proximal weight, up to three times.
+        let mut retries = 0;
+        while matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) && retries < 3 {
+            prox = (prox * 1e3).max(1e-6);
+            hess = tr.hessian(&y, &lambda, prox);
+            qp.load(
+                &hess,
+                &ev.gradient,
+                &ev.jacobian,
+                &ev.constraints,
+                &y,
+                &tr.lower,
+                &tr.upper,
+            );
+            sol = qp.solve();
+            qp_its += sol.iterations;
+            retries += 1;
+        }
+        run.timing.qp += clock.elapsed().as_secs_f64();
+        run.qp_iterations += u64::from(qp_its);
+
+        if sol.status == QpStatus::Infeasible {
+            // Inconsistent linearisation: restoration by the elastic subproblem.
+            let clock = Instant::now();
+            let el = elastic.get_or_insert_with(|| Elastic::new(tr, settings.kkt_solver, qp_tol));
+            let rho_e = 1e3 * merit.rho.max(1.0);
+            let Some((d, z, lin_viol, its)) = el.solve(&hess, &ev, &y, rho_e, prox) else {
+                return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
+            };
+            run.timing.qp += clock.elapsed().as_secs_f64();
+            run.qp_iterations += u64::from(its);
+            // No first-order reduction of the violation is possible: a
+            // stationary point of the infeasibility.
+            if lin_viol >= (1.0 - 1e-6) * viol_l1 {
+                return run.finish(Status::SubproblemInfeasible, iter, y, lambda, ev.objective);
+            }
+            let pred = viol_l1 - lin_viol;
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            while alpha >= settings.min_step {
+                let trial: Vec<f64> = y.iter().zip(&d).map(|(a, b)| a + alpha * b).collect();
+                let te = tr.evaluate(&trial, false);
+                let (tv, _) = Merit::violation(tr, &te.constraints, &trial);
+                if tv.is_finite() && tv <= viol_l1 - settings.armijo * alpha * pred {
+                    accepted = Some(trial);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some(y_new) = accepted else {
+                return run.finish(Status::SubproblemInfeasible, iter, y, lambda, ev.objective);
+            };
+            run.record(
+                IterationLog {
+                    iteration: iter,
+                    objective: ev.objective,
+                    constraint_violation: viol_inf,
+                    kkt: f64::NAN,
+                    step_norm: inf_norm(&d),
+                    step_length: alpha,
+                    qp_iterations: qp_its + its,
+                    milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                },
+                settings.verbose,
+            );
+            y = y_new;
+            lambda.copy_from_slice(&z[..mcon]);
+            ev = tr.evaluate(&y, true);
+            if !all_finite(&ev) {
+                return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
+            }
+            continue;
+        }
+        if sol.status != QpStatus::Solved {
+            return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
+        }
+        let d = sol.d;
+        let z = sol.z;
+
+        // KKT residuals at y with the subproblem's multipliers.
+        let sd = (inf_norm(&z).max(100.0)) / 100.0;
+        let stat = inf_norm(&qp.lagrangian_gradient(&z)) / sd;
+        let mut comp: f64 = 0.0;
+        for r in qp.ineq_rows() {
+            comp = comp.max((z[r] * qp.b[r]).abs());
+        }
+        for blk in qp.cone_blocks() {
+            let s: f64 = blk.clone().map(|r| z[r] * qp.b[r]).sum();
+            comp = comp.max(s.abs());
+        }
+        run.residuals = Residuals {
+            feasibility: viol_inf,
+            stationarity: stat,
+            complementarity: comp / sd,
+        };
+        let step_norm = inf_norm(&d);
+        if run.residuals.max() <= settings.tolerance {
+            let entry = IterationLog {
+                iteration: iter,
+                objective: ev.objective,
+                constraint_violation: viol_inf,
+                kkt: run.residuals.max(),
+                step_norm,
+                step_length: 0.0,
+                qp_iterations: qp_its,
+                milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+            };
+            run.record(entry, settings.verbose);
+            lambda.copy_from_slice(&z[..mcon]);
+            return run.finish(Status::Converged, iter, y, lambda, ev.objective);
+        }
+
+        // Penalty: ρ above the largest constraint multiplier.
+        let zmax = inf_norm(&z);
+        if merit.rho < 1.1 * zmax {
+            merit.rho = 2.0 * zmax;
+        }
+        let phi0 = merit.value(ev.objective, viol_l1);
+        let gd: f64 = ev.gradient.iter().zip(&d).map(|(g, di)| g * di).sum();
+        let dphi = gd - merit.rho * viol_l1;
+
+        // Line search on the merit function.
+        let clock = Instant::now();
+        // Merit changes at the level of rounding are not evidence against a step.
+        let noise = 1e-13 * phi0.abs().max(1.0);
+        let mut alpha = 1.0;
+        let mut accepted: Option<(Vec<f64>, f64)> = None;
+        let mut trial = vec![0.0; y.len()];
+        loop {
+            for i in 0..y.len() {
+                trial[i] = y[i] + alpha * d[i];
+            }
+            let te = tr.evaluate(&trial, false);
+            let (tv, tv_inf) = Merit::violation(tr, &te.constraints, &trial);
+            let phi = merit.value(te.objective, tv);
+            // Feasible to tolerance at both ends: judge the objective alone
+            // (the ℓ1 sum of rounding-level residuals is noise there).
+            let feasible_pair =
+                viol_inf <= 0.1 * settings.tolerance && tv_inf <= 0.1 * settings.tolerance;
+            let objective_ok =
+                te.objective <= ev.objective + settings.armijo * alpha * gd.min(0.0) + noise;
+            if phi.is_finite()
+                && (phi <= phi0 + settings.armijo * alpha * dphi.min(0.0) + noise
+                    || (feasible_pair && objective_ok))
+            {
+                accepted = Some((trial.clone(), alpha));
+                break;
+            }
+            if alpha == 1.0 && settings.second_order_correction && phi.is_finite() {
+                // Second-order correction: re-linearise at y + d, keep J at y.
+                let ad = qp.a_times(&d);
+                let corrected: Vec<f64> = (0..mcon).map(|r| te.constraints[r] - ad[r]).collect();
+                qp.set_rhs(&corrected, &y, &tr.lower, &tr.upper);
+                let soc = qp.solve();
+                qp_its += soc.iterations;
+                run.qp_iterations += u64::from(soc.iterations);
+                if soc.status == QpStatus::Solved {
+                    let yc: Vec<f64> = y.iter().zip(&soc.d).map(|(a, b)| a + b).collect();
+                    let ce = tr.evaluate(&yc, false);
+                    let (cv, _) = Merit::violation(tr, &ce.constraints, &yc);
+                    let phic = merit.value(ce.objective, cv);
+                    if phic.is_finite() && phic <= phi0 + settings.armijo * dphi.min(0.0) + noise {
+                        accepted = Some((yc, 1.0));
+                        break;
+                    }
+                }
+            }
+            alpha *= 0.5;
+            if alpha < settings.min_step {
+                break;
+            }
+        }
+        run.timing.line_search += clock.elapsed().as_secs_f64();
+
+        let Some((y_new, alpha)) = accepted else {
+            return run.finish(Status::LineSearchFailed, iter, y, lambda, ev.objective);
+        };
+        run.record(
+            IterationLog {
+                iteration: iter,
+                objective: ev.objective,
+                constraint_violation: viol_inf,
+                kkt: run.residuals.max(),
+                step_norm,
+                step_length: alpha,
+                qp_iterations: qp_its,
+                milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+            },
+            settings.verbose,
+        );
+        y = y_new;
+        lambda.copy_from_slice(&z[..mcon]);
+        let clock = Instant::now();
+        ev = tr.evaluate(&y, true);
+        run.timing.derivatives += clock.elapsed().as_secs_f64();
+        if !all_finite(&ev) {
+            return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
+        }
+        // Let the proximal term decay again after a rescue.
+        prox = (prox * 0.1).max(settings.proximal);
+    }
+    let iters = settings.max_iterations;
+    let objective = ev.objective;
+    run.finish(Status::IterationLimit, iters, y, lambda, objective)
+}
+
+fn print_log(e: &IterationLog) {
+    eprintln!(
+        "{:>4} {:>14.7e} {:>10.3e} {:>10.3e} {:>10.3e} {:>9.2e} {:>5} {:>9.2}",
+        e.iteration,
+        e.objective,
+        e.constraint_violation,
+        e.kkt,
+        e.step_norm,
+        e.step_length,
+        e.qp_iterations,
+        e.milliseconds
+    );
+}

@@ -1,0 +1,86 @@
+//! Bryson–Denham: `min ½∫u²`, `ẋ = v`, `v̇ = u`, `x ≤ l = 1/9`,
+//! `x(0) = 0, v(0) = 1, x(1) = 0, v(1) = −1`. `J* = 4/(9l) = 4`, with the
+//! constraint active on `[3l, 1 − 3l]`.
+
+use zpm_solver::{
+    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, Settings, Status, solve,
+};
+
+const L: f64 = 1.0 / 9.0;
+
+struct BrysonDenham;
+
+impl OcpFunctions for BrysonDenham {
+    fn dims(&self) -> Dims {
+        Dims {
+            nx: 2,
+            nu: 1,
+            np: 0,
+            ng: 0,
+            ne: 0,
+        }
+    }
+    fn node<T: Scalar>(&self, _t: f64, x: &[T], u: &[T], _p: &[T], out: &mut [T]) {
+        out[0] = x[1];
+        out[1] = u[0];
+        out[2] = u[0] * u[0] * 0.5;
+    }
+}
+
+fn problem() -> Ocp<AutoDiff<BrysonDenham, 3, 4>> {
+    let mut ocp = Ocp::new(AutoDiff::new(BrysonDenham), 0.0, 1.0);
+    ocp.initial_state = vec![Some(0.0), Some(1.0)];
+    ocp.final_state = vec![Some(0.0), Some(-1.0)];
+    ocp.state_bounds = Bounds {
+        lower: vec![f64::NEG_INFINITY; 2],
+        upper: vec![L, f64::INFINITY],
+    };
+    ocp
+}
+
+fn guess() -> Guess {
+    Guess {
+        state: Box::new(|t| vec![0.0, 1.0 - 2.0 * t]),
+        control: Box::new(|_| vec![-2.0]),
+        params: vec![],
+    }
+}
+
+#[test]
+fn mesh_aligned_with_the_arc_is_exact() {
+    // Breaks at the junctions 3l and 1 − 3l: the optimum is polynomial on
+    // every segment (u linear, zero, linear), so LG reproduces it.
+    let mesh = Mesh {
+        breaks: vec![0.0, 3.0 * L, 1.0 - 3.0 * L, 1.0],
+        nodes: vec![4, 4, 4],
+    };
+    let sol = solve(&problem(), &mesh, &guess(), &Settings::default());
+    assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
+    assert!((sol.objective - 4.0).abs() < 1e-7, "J = {}", sol.objective);
+}
+
+#[test]
+fn uniform_mesh_converges_towards_four() {
+    // Unaligned mesh: u has kinks inside segments, so convergence is only
+    // algebraic; the objective approaches 4 from below (the bound is only
+    // enforced at the points) and the error shrinks as the mesh is refined.
+    let mut last = f64::INFINITY;
+    for k in [4usize, 8, 16] {
+        let sol = solve(
+            &problem(),
+            &Mesh::uniform(k, 5),
+            &guess(),
+            &Settings::default(),
+        );
+        assert_eq!(
+            sol.status,
+            Status::Converged,
+            "K = {k}: {:?}",
+            sol.residuals
+        );
+        let err = (sol.objective - 4.0).abs();
+        assert!(err < 0.05, "K = {k}: J = {}", sol.objective);
+        assert!(err < last, "K = {k}: error {err} did not fall from {last}");
+        last = err;
+    }
+}

@@ -1,0 +1,72 @@
+//! Planar double integrator, rest to rest over a distance `d` with the
+//! thrust in a second-order cone `‖u‖₂ ≤ 1`: minimum time `2√d`
+//! (full thrust towards the target, then away).
+
+use zpm_solver::{
+    Affine, AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, SecondOrderCone,
+    Settings, Status, solve,
+};
+
+struct Planar;
+
+impl OcpFunctions for Planar {
+    fn dims(&self) -> Dims {
+        Dims {
+            nx: 4,
+            nu: 2,
+            np: 1,
+            ng: 0,
+            ne: 0,
+        }
+    }
+    // x = (rx, ry, vx, vy), u = (ax, ay), p = tf, τ ∈ [0, 1].
+    fn node<T: Scalar>(&self, _t: f64, x: &[T], u: &[T], p: &[T], out: &mut [T]) {
+        out[0] = p[0] * x[2];
+        out[1] = p[0] * x[3];
+        out[2] = p[0] * u[0];
+        out[3] = p[0] * u[1];
+    }
+    fn endpoint<T: Scalar>(&self, _x0: &[T], _xf: &[T], p: &[T], out: &mut [T]) {
+        out[0] = p[0];
+    }
+}
+
+#[test]
+fn minimum_time_is_two_sqrt_d() {
+    let target = [3.0, 4.0];
+    let d: f64 = 5.0;
+    let mut ocp = Ocp::new(AutoDiff::<_, 7, 9>::new(Planar), 0.0, 1.0);
+    ocp.initial_state = vec![Some(0.0); 4];
+    ocp.final_state = vec![Some(target[0]), Some(target[1]), Some(0.0), Some(0.0)];
+    ocp.param_bounds = Bounds {
+        lower: vec![0.1],
+        upper: vec![100.0],
+    };
+    // ‖(ax, ay)‖ ≤ 1: z = (x0..x3, u0, u1, p).
+    ocp.cones = vec![SecondOrderCone {
+        t: Affine::constant(1.0),
+        v: vec![Affine::var(4), Affine::var(5)],
+    }];
+    let guess = Guess {
+        state: Box::new(move |t| vec![target[0] * t, target[1] * t, 0.0, 0.0]),
+        control: Box::new(|_| vec![0.0, 0.0]),
+        params: vec![3.0],
+    };
+    // Two segments split at the switch (τ = 1/2): the optimum is polynomial
+    // on each, so the minimum time is reproduced to solver tolerance.
+    let sol = solve(&ocp, &Mesh::uniform(2, 6), &guess, &Settings::default());
+    assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
+    let t_star = 2.0 * d.sqrt();
+    assert!(
+        (sol.params[0] - t_star).abs() < 1e-6 * t_star,
+        "tf = {} vs {t_star}",
+        sol.params[0]
+    );
+    // The cone is active: |u| = 1 at every node.
+    for u in &sol.controls {
+        assert!(
+            ((u[0] * u[0] + u[1] * u[1]).sqrt() - 1.0).abs() < 1e-6,
+            "{u:?}"
+        );
+    }
+}
