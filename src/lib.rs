@@ -16,6 +16,7 @@ pub mod cmg;
 pub mod error;
 pub mod model;
 pub mod output;
+pub mod plan;
 pub mod problem;
 pub mod propagate;
 pub mod table2;

@@ -20,6 +20,7 @@
 
 pub mod autodiff;
 pub mod lg;
+pub mod multipliers;
 pub mod problem;
 pub mod qp;
 pub mod solution;

@@ -339,9 +339,9 @@ impl QpBackend {
         }
     }
 
-    /// `q + Aᵀ z` (the QP's Lagrangian gradient at `d = 0`).
-    pub fn lagrangian_gradient(&self, z: &[f64]) -> Vec<f64> {
-        let mut g = self.q.clone();
+    /// `g + Aᵀ z`: the NLP's Lagrangian gradient for objective gradient `g`.
+    pub fn lagrangian_gradient(&self, gradient: &[f64], z: &[f64]) -> Vec<f64> {
+        let mut g = gradient.to_vec();
         self.a_pattern.tr_mul_add(&self.a_nz, z, &mut g);
         g
     }

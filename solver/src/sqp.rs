@@ -4,6 +4,7 @@
 
 use std::time::Instant;
 
+use crate::multipliers::least_squares_multipliers;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::transcription::{Evaluation, Transcription};
@@ -30,6 +31,8 @@ pub struct Settings {
     pub second_order_correction: bool,
     /// Choose objective and row scales from the initial guess's derivatives.
     pub autoscale: bool,
+    /// Start from least-squares multipliers (else zero).
+    pub initial_multipliers: bool,
 }
 
 impl Default for Settings {
@@ -44,6 +47,7 @@ impl Default for Settings {
             proximal: 1e-8,
             second_order_correction: true,
             autoscale: true,
+            initial_multipliers: true,
         }
     }
 }
@@ -220,7 +224,13 @@ struct Elastic {
 }
 
 impl Elastic {
-    fn new<D: Derivatives>(tr: &Transcription<'_, D>, kkt: KktSolver, tol: f64) -> Self {
+    fn new<D: Derivatives>(
+        tr: &Transcription<'_, D>,
+        p_rows: &[usize],
+        p_cols: &[usize],
+        kkt: KktSolver,
+        tol: f64,
+    ) -> Self {
         let n = tr.n;
         let n_slack = 2 * tr.m_eq + tr.m_ineq;
         let mut rows = tr.jac_rows.clone();
@@ -240,8 +250,8 @@ impl Elastic {
         let mut upper = tr.upper.clone();
         lower.extend(std::iter::repeat_n(0.0, n_slack));
         upper.extend(std::iter::repeat_n(f64::INFINITY, n_slack));
-        let mut hr = tr.hess_rows.clone();
-        let mut hc = tr.hess_cols.clone();
+        let mut hr = p_rows.to_vec();
+        let mut hc = p_cols.to_vec();
         hr.extend(n..n + n_slack);
         hc.extend(n..n + n_slack);
         let qp = QpBackend::new(
@@ -273,6 +283,7 @@ impl Elastic {
     fn solve(
         &mut self,
         hess: &[f64],
+        gradient: &[f64],
         ev: &Evaluation,
         y: &[f64],
         rho: f64,
@@ -280,7 +291,7 @@ impl Elastic {
     ) -> Option<(Vec<f64>, Vec<f64>, f64, u32)> {
         let mut h = hess.to_vec();
         h.extend(std::iter::repeat_n(prox, self.n_slack));
-        let mut g = ev.gradient.clone();
+        let mut g = gradient.to_vec();
         g.extend(std::iter::repeat_n(rho, self.n_slack));
         let mut j = ev.jacobian.clone();
         j.extend_from_slice(&self.slack_jac);
@@ -376,6 +387,11 @@ pub fn solve<D: Derivatives>(
     );
     let mut elastic: Option<Elastic> = None;
     let mut lambda = vec![0.0; mcon];
+    if settings.initial_multipliers
+        && let Some(l) = least_squares_multipliers(tr, &ev)
+    {
+        lambda[..tr.m_eq].copy_from_slice(&l);
+    }
     let mut merit = Merit { rho: 1.0 };
     let mut prox = settings.proximal;
     if settings.verbose {
@@ -395,12 +411,13 @@ pub fn solve<D: Derivatives>(
 
         // Subproblem at y with the current multiplier estimate.
         let clock = Instant::now();
-        let mut hess = tr.hessian(&y, &lambda, prox);
+        let mut hess = tr.hessian(&y, &lambda, prox, true);
+        let q = ev.gradient.clone();
         run.timing.hessian += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
         qp.load(
             &hess,
-            &ev.gradient,
+            &q,
             &ev.jacobian,
             &ev.constraints,
             &y,
@@ -415,10 +432,10 @@ pub fn solve<D: Derivatives>(
         let mut retries = 0;
         while matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) && retries < 3 {
             prox = (prox * 1e3).max(1e-6);
-            hess = tr.hessian(&y, &lambda, prox);
+            hess = tr.hessian(&y, &lambda, prox, true);
             qp.load(
                 &hess,
-                &ev.gradient,
+                &q,
                 &ev.jacobian,
                 &ev.constraints,
                 &y,
@@ -435,9 +452,17 @@ pub fn solve<D: Derivatives>(
         if sol.status == QpStatus::Infeasible {
             // Inconsistent linearisation: restoration by the elastic subproblem.
             let clock = Instant::now();
-            let el = elastic.get_or_insert_with(|| Elastic::new(tr, settings.kkt_solver, qp_tol));
+            let el = elastic.get_or_insert_with(|| {
+                Elastic::new(
+                    tr,
+                    &tr.hess_rows,
+                    &tr.hess_cols,
+                    settings.kkt_solver,
+                    qp_tol,
+                )
+            });
             let rho_e = 1e3 * merit.rho.max(1.0);
-            let Some((d, z, lin_viol, its)) = el.solve(&hess, &ev, &y, rho_e, prox) else {
+            let Some((d, z, lin_viol, its)) = el.solve(&hess, &q, &ev, &y, rho_e, prox) else {
                 return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
             };
             run.timing.qp += clock.elapsed().as_secs_f64();
@@ -492,7 +517,7 @@ pub fn solve<D: Derivatives>(
 
         // KKT residuals at y with the subproblem's multipliers.
         let sd = (inf_norm(&z).max(100.0)) / 100.0;
-        let stat = inf_norm(&qp.lagrangian_gradient(&z)) / sd;
+        let stat = inf_norm(&qp.lagrangian_gradient(&ev.gradient, &z)) / sd;
         let mut comp: f64 = 0.0;
         for r in qp.ineq_rows() {
             comp = comp.max((z[r] * qp.b[r]).abs());

@@ -302,7 +302,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     }
 
     /// Columns of the node variable `z = (x, u, p)` at node `k` (segment `s`).
-    fn z_cols(&self, s: usize, k: usize) -> Vec<usize> {
+    pub(crate) fn z_cols(&self, s: usize, k: usize) -> Vec<usize> {
         let sp = self.node_sp(s, k);
         let d = &self.dims;
         let mut v = Vec::with_capacity(d.nz());
@@ -313,7 +313,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     }
 
     /// Columns of the endpoint variable `(x0, xf, p)`.
-    fn e_cols(&self) -> Vec<usize> {
+    pub(crate) fn e_cols(&self) -> Vec<usize> {
         let d = &self.dims;
         let mut v = Vec::with_capacity(d.nze());
         v.extend((0..d.nx).map(|i| self.col_x(0, i)));
@@ -598,7 +598,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     /// `lambda` (equalities then inequalities, `L = f + λᵀc`), convexified by
     /// clipping each node block's and the endpoint block's eigenvalues at
     /// zero, plus `prox` on the diagonal. Values in the pattern's order.
-    pub fn hessian(&mut self, y: &[f64], lambda: &[f64], prox: f64) -> Vec<f64> {
+    pub fn hessian(&mut self, y: &[f64], lambda: &[f64], prox: f64, convexify: bool) -> Vec<f64> {
         let d = self.dims;
         let (nx, nz, no, nze) = (d.nx, d.nz(), d.node_outputs(), d.nze());
         let sx = &self.ocp.scaling.x;
@@ -626,7 +626,13 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                     .functions
                     .node_hessian(t, &z[..nz], &w[..no], &mut h[..nz * nz]);
                 let cols = self.z_cols(s, k);
-                push_block(&mut vals, &mut h[..nz * nz], &cols, &self.var_scale);
+                push_block(
+                    &mut vals,
+                    &mut h[..nz * nz],
+                    &cols,
+                    &self.var_scale,
+                    convexify,
+                );
             }
         }
         let ec = self.e_cols();
@@ -643,7 +649,13 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             &w[..d.endpoint_outputs()],
             &mut h[..nze * nze],
         );
-        push_block(&mut vals, &mut h[..nze * nze], &ec, &self.var_scale);
+        push_block(
+            &mut vals,
+            &mut h[..nze * nze],
+            &ec,
+            &self.var_scale,
+            convexify,
+        );
         vals.extend(std::iter::repeat_n(prox, self.n));
         vals
     }
@@ -718,25 +730,21 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     }
 }
 
-/// Clip a symmetric block's eigenvalues at zero and push its scaled upper
-/// triangle (`S H S`, pattern order) onto `vals`.
-fn push_block(vals: &mut Vec<f64>, h: &mut [f64], cols: &[usize], scale: &[f64]) {
+/// Scale a symmetric block to the NLP's variables (`S H S`), optionally
+/// clip its eigenvalues at zero, and push its upper triangle (pattern order).
+fn push_block(vals: &mut Vec<f64>, h: &mut [f64], cols: &[usize], scale: &[f64], convexify: bool) {
     let n = cols.len();
-    // Scale to the NLP's variables: H_y = S H_z S.
     for a in 0..n {
         for b in 0..n {
             h[a * n + b] *= scale[cols[a]] * scale[cols[b]];
         }
     }
     let m = nalgebra::DMatrix::from_row_slice(n, n, h);
-    let mut max_abs = 0.0f64;
-    for v in m.iter() {
-        max_abs = max_abs.max(v.abs());
-    }
-    let psd = if max_abs == 0.0 {
+    let m = (&m + m.transpose()) * 0.5;
+    let zero = m.iter().all(|v| *v == 0.0);
+    let psd = if !convexify || zero {
         m
     } else {
-        let m = (&m + m.transpose()) * 0.5;
         let eig = m.symmetric_eigen();
         let clipped = eig.eigenvalues.map(|l| l.max(0.0));
         &eig.eigenvectors
