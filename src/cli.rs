@@ -50,6 +50,31 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plan a maneuver: solve, verify by propagation, write
+    /// OUT/trajectory.json and OUT/trajectory.csv, print a summary.
+    /// Exit code 0 only when converged and verified.
+    Solve {
+        /// Problem file (JSON).
+        problem: PathBuf,
+        /// Total LG nodes (overrides the file).
+        #[arg(long)]
+        nodes: Option<usize>,
+        /// Mesh segments (overrides the file).
+        #[arg(long)]
+        segments: Option<usize>,
+        /// Output folder (default out/NAME).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Print nothing but errors.
+        #[arg(long)]
+        quiet: bool,
+        /// Print the SQP iteration log to stderr.
+        #[arg(long)]
+        verbose: bool,
+    },
     /// The paper's Table 2 from problems/, ours beside the printed values;
     /// writes OUT/table2.md and OUT/table2.json.
     Table2 {
@@ -65,23 +90,92 @@ pub enum Command {
     },
 }
 
-/// Run a parsed command line; the text to print goes to stdout.
-pub fn run(cli: Cli) -> Result<(), ZpmError> {
+/// Run a parsed command line; the text to print goes to stdout. Returns
+/// the process exit code of a successful run (1 for a solve that did not
+/// converge and verify).
+pub fn run(cli: Cli) -> Result<i32, ZpmError> {
     match cli.command {
-        Command::Bounds { problem, json } => cmd_bounds(&problem, json),
+        Command::Solve {
+            problem,
+            nodes,
+            segments,
+            out,
+            json,
+            quiet,
+            verbose,
+        } => cmd_solve(&problem, nodes, segments, out, json, quiet, verbose),
+        Command::Bounds { problem, json } => cmd_bounds(&problem, json).map(|_| 0),
         Command::Envelope {
             array,
             count,
             skew_deg,
             samples,
             json,
-        } => cmd_envelope(&array, count, skew_deg, samples, json),
+        } => cmd_envelope(&array, count, skew_deg, samples, json).map(|_| 0),
         Command::Table2 {
             problems,
             out,
             json,
-        } => cmd_table2(&problems, &out, json),
+        } => cmd_table2(&problems, &out, json).map(|_| 0),
     }
+}
+
+/// The mesh a `--nodes`/`--segments` override asks for.
+pub fn mesh_override(
+    p: &Problem,
+    nodes: Option<usize>,
+    segments: Option<usize>,
+) -> Result<Option<Vec<usize>>, ZpmError> {
+    if nodes.is_none() && segments.is_none() {
+        return Ok(None);
+    }
+    let n = nodes.unwrap_or_else(|| p.total_nodes());
+    let (lo, hi) = crate::problem::NODES_RANGE;
+    if n < lo || n > hi {
+        return Err(ZpmError::Usage(format!("--nodes: expected a node count in [{lo}, {hi}], got {n}")));
+    }
+    let k = match (segments, nodes) {
+        (Some(k), _) => k,
+        (None, Some(_)) => n.div_ceil(crate::problem::DEFAULT_NODES_PER_SEGMENT),
+        (None, None) => p.nodes_per_segment.len(),
+    };
+    if k == 0 || n < 2 * k {
+        return Err(ZpmError::Usage(format!(
+            "--segments: expected 1 to {} segments (at least 2 nodes each) for {n} nodes, got {k}",
+            n / 2
+        )));
+    }
+    Ok(Some(crate::problem::split_nodes(n, k)))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_solve(
+    path: &std::path::Path,
+    nodes: Option<usize>,
+    segments: Option<usize>,
+    out: Option<PathBuf>,
+    json: bool,
+    quiet: bool,
+    verbose: bool,
+) -> Result<i32, ZpmError> {
+    let p = Problem::load(path)?;
+    let mesh = mesh_override(&p, nodes, segments)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(&p.name));
+    let report = crate::trajectory::run(p, mesh, verbose);
+    let written = if report.outcome == crate::trajectory::Outcome::SubproblemInfeasible {
+        Vec::new()
+    } else {
+        report.write(&out)?
+    };
+    if json {
+        println!("{}", pretty(&report.summary()));
+    } else if !quiet {
+        print!("{}", report.text());
+        for w in &written {
+            println!("  wrote               {}", w.display());
+        }
+    }
+    Ok(if report.outcome == crate::trajectory::Outcome::Converged { 0 } else { 1 })
 }
 
 fn cmd_bounds(path: &std::path::Path, json: bool) -> Result<(), ZpmError> {

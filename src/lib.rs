@@ -20,6 +20,8 @@ pub mod plan;
 pub mod problem;
 pub mod propagate;
 pub mod table2;
+pub mod trajectory;
+pub mod verify;
 
 pub use error::{InputError, ZpmError};
 pub use problem::Problem;

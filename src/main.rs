@@ -5,8 +5,11 @@ use clap::Parser;
 
 fn main() {
     let cli = zpm::cli::Cli::parse();
-    if let Err(e) = zpm::cli::run(cli) {
-        eprintln!("zpm: error: {e}");
-        std::process::exit(e.exit_code());
+    match zpm::cli::run(cli) {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("zpm: error: {e}");
+            std::process::exit(e.exit_code());
+        }
     }
 }

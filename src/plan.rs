@@ -227,6 +227,20 @@ pub fn default_guess(p: &Problem, units: &Units) -> Guess {
     }
 }
 
+/// SQP settings from the problem file's `solver` section.
+pub fn settings(p: &Problem, verbose: bool) -> Settings {
+    Settings {
+        tolerance: p.solver.tolerance,
+        max_iterations: p.solver.max_iterations,
+        verbose,
+        hessian: match p.solver.hessian {
+            crate::problem::HessianSpec::Objective => zpm_solver::HessianModel::Objective,
+            crate::problem::HessianSpec::Lagrangian => zpm_solver::HessianModel::Lagrangian,
+        },
+        ..Settings::default()
+    }
+}
+
 /// A solved ZPM problem: the solver's solution and the SI reading of it.
 pub struct Plan {
     /// The problem.

@@ -32,5 +32,5 @@ pub use autodiff::{AutoDiff, OcpFunctions, Scalar};
 pub use problem::{Affine, Bounds, Derivatives, Dims, Guess, Ocp, Scaling, SecondOrderCone};
 pub use qp::KktSolver;
 pub use solution::{Solution, solve};
-pub use sqp::{IterationLog, Residuals, Settings, Status, Timing};
+pub use sqp::{HessianModel, IterationLog, Residuals, Settings, Status, Timing};
 pub use transcription::Mesh;

@@ -25,7 +25,9 @@ pub struct Settings {
     pub armijo: f64,
     /// Smallest step length before the line search fails.
     pub min_step: f64,
-    /// Diagonal added to the convexified Hessian (scaled variables).
+    /// Smallest diagonal added to the convexified Hessian (scaled
+    /// variables); it grows tenfold after a step cut below one half and
+    /// shrinks tenfold after a longer one.
     pub proximal: f64,
     /// Try a second-order correction when the full step is rejected.
     pub second_order_correction: bool,
@@ -33,6 +35,23 @@ pub struct Settings {
     pub autoscale: bool,
     /// Start from least-squares multipliers (else zero).
     pub initial_multipliers: bool,
+    /// Which curvature the subproblem Hessian carries.
+    pub hessian: HessianModel,
+}
+
+/// The curvature in the subproblem Hessian (always convexified per node
+/// block by eigenvalue clipping).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HessianModel {
+    /// The exact Lagrangian Hessian: objective and constraint curvature.
+    #[default]
+    Lagrangian,
+    /// The objective's curvature only (a Gauss–Newton-like model). Node
+    /// clipping adds the full magnitude of every node's indefinite
+    /// constraint curvature, which can far exceed the small curvature that
+    /// survives in the reduced space; where that happens this model
+    /// converges much faster.
+    Objective,
 }
 
 impl Default for Settings {
@@ -48,6 +67,7 @@ impl Default for Settings {
             second_order_correction: true,
             autoscale: true,
             initial_multipliers: true,
+            hessian: HessianModel::default(),
         }
     }
 }
@@ -411,7 +431,11 @@ pub fn solve<D: Derivatives>(
 
         // Subproblem at y with the current multiplier estimate.
         let clock = Instant::now();
-        let mut hess = tr.hessian(&y, &lambda, prox, true);
+        let lam_h: Vec<f64> = match settings.hessian {
+            HessianModel::Lagrangian => lambda.clone(),
+            HessianModel::Objective => vec![0.0; lambda.len()],
+        };
+        let mut hess = tr.hessian(&y, &lam_h, prox, true);
         let q = ev.gradient.clone();
         run.timing.hessian += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
@@ -432,7 +456,7 @@ pub fn solve<D: Derivatives>(
         let mut retries = 0;
         while matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) && retries < 3 {
             prox = (prox * 1e3).max(1e-6);
-            hess = tr.hessian(&y, &lambda, prox, true);
+            hess = tr.hessian(&y, &lam_h, prox, true);
             qp.load(
                 &hess,
                 &q,
@@ -634,8 +658,13 @@ pub fn solve<D: Derivatives>(
         if !all_finite(&ev) {
             return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
         }
-        // Let the proximal term decay again after a rescue.
-        prox = (prox * 0.1).max(settings.proximal);
+        // Levenberg–Marquardt-style damping: a step the line search had to
+        // cut asks for more proximal weight, a full step for less.
+        prox = if alpha < 0.5 {
+            (prox * 10.0).max(1e-6)
+        } else {
+            (prox * 0.1).max(settings.proximal)
+        };
     }
     let iters = settings.max_iterations;
     let objective = ev.objective;

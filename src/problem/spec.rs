@@ -299,6 +299,22 @@ pub struct SolverSpec {
     /// SQP iteration limit, ≥ 1; default 200.
     #[serde(default = "default_max_iterations")]
     pub max_iterations: usize,
+    /// Curvature of the SQP subproblem Hessian; default `objective`.
+    #[serde(default)]
+    pub hessian: HessianSpec,
+}
+
+/// `solver.hessian`: which curvature the SQP subproblems carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HessianSpec {
+    /// The objective's curvature only (Gauss–Newton-like), with adaptive
+    /// proximal damping: on the ZPM problems it converges in tens of
+    /// iterations where the clipped exact Lagrangian Hessian takes hundreds.
+    #[default]
+    Objective,
+    /// The exact Lagrangian Hessian, node blocks eigenvalue-clipped.
+    Lagrangian,
 }
 
 fn default_tolerance() -> f64 {
@@ -314,6 +330,7 @@ impl Default for SolverSpec {
         Self {
             tolerance: default_tolerance(),
             max_iterations: default_max_iterations(),
+            hessian: HessianSpec::default(),
         }
     }
 }
