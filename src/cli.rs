@@ -132,7 +132,9 @@ pub fn mesh_override(
     let n = nodes.unwrap_or_else(|| p.total_nodes());
     let (lo, hi) = crate::problem::NODES_RANGE;
     if n < lo || n > hi {
-        return Err(ZpmError::Usage(format!("--nodes: expected a node count in [{lo}, {hi}], got {n}")));
+        return Err(ZpmError::Usage(format!(
+            "--nodes: expected a node count in [{lo}, {hi}], got {n}"
+        )));
     }
     let k = match (segments, nodes) {
         (Some(k), _) => k,
@@ -175,7 +177,11 @@ fn cmd_solve(
             println!("  wrote               {}", w.display());
         }
     }
-    Ok(if report.outcome == crate::trajectory::Outcome::Converged { 0 } else { 1 })
+    Ok(if report.outcome == crate::trajectory::Outcome::Converged {
+        0
+    } else {
+        1
+    })
 }
 
 fn cmd_bounds(path: &std::path::Path, json: bool) -> Result<(), ZpmError> {

@@ -88,7 +88,9 @@ fn v3(x: &[f64]) -> [f64; 3] {
 
 /// Sample a plan on `count` uniform points.
 pub fn sample(plan: &Plan, duration_s: f64, count: usize) -> Dense {
-    let t_s: Vec<f64> = (0..count).map(|i| duration_s * i as f64 / (count - 1) as f64).collect();
+    let t_s: Vec<f64> = (0..count)
+        .map(|i| duration_s * i as f64 / (count - 1) as f64)
+        .collect();
     let mut d = Dense {
         sigma: Vec::with_capacity(count),
         omega_rad_s: Vec::with_capacity(count),
@@ -107,8 +109,10 @@ pub fn sample(plan: &Plan, duration_s: f64, count: usize) -> Dense {
         d.omega_rad_s.push(v3(&x[3..6]));
         d.h_nms.push(v3(&x[6..9]));
         d.u_nm.push([u[0], u[1], u[2]]);
-        d.euler_deg.push([yaw.to_degrees(), pitch.to_degrees(), roll.to_degrees()]);
-        d.h_norm_nms.push((x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt());
+        d.euler_deg
+            .push([yaw.to_degrees(), pitch.to_degrees(), roll.to_degrees()]);
+        d.h_norm_nms
+            .push((x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt());
     }
     d
 }
@@ -213,7 +217,13 @@ impl Report {
         let controls: Vec<[f64; 3]> = sol
             .controls
             .iter()
-            .map(|c| [c[0] * u.torque_nm(), c[1] * u.torque_nm(), c[2] * u.torque_nm()])
+            .map(|c| {
+                [
+                    c[0] * u.torque_nm(),
+                    c[1] * u.torque_nm(),
+                    c[2] * u.torque_nm(),
+                ]
+            })
             .collect();
         json!({
             "problem": self.problem.spec,
@@ -276,10 +286,14 @@ impl Report {
         let mut t = String::new();
         let headline = match self.outcome {
             Outcome::Converged => "converged, verified by propagation".to_string(),
-            Outcome::NotVerified => "converged, but propagation misses the target: NOT verified".to_string(),
-            Outcome::SubproblemInfeasible => {
-                "no path found: a subproblem was proven infeasible (the problem is likely infeasible)".to_string()
+            Outcome::NotVerified => {
+                "converged, but propagation misses the target: NOT verified".to_string()
             }
+            Outcome::SubproblemInfeasible => format!(
+                "no path found: the linearised subproblems are infeasible and restoration cannot reduce the \
+                 violation below {:.2e} (the problem is likely infeasible)",
+                s.residuals.feasibility
+            ),
             Outcome::NotConverged => format!("did NOT converge ({})", s.status.as_str()),
         };
         t += &format!("{}: {headline}\n", self.problem.name);
@@ -290,7 +304,9 @@ impl Report {
                 Outcome::SubproblemInfeasible => "no path found (subproblem proven infeasible)",
                 _ => "no path found (the solve did not converge; existence undecided)",
             };
-            t += &format!("  hardware            h0 = {h0} N·m·s, |h| ≤ k_min·h0 = {limit:.2} N·m·s: {verdict}\n");
+            t += &format!(
+                "  hardware            h0 = {h0} N·m·s, |h| ≤ k_min·h0 = {limit:.2} N·m·s: {verdict}\n"
+            );
         }
         let show = self.outcome != Outcome::SubproblemInfeasible;
         if show {
@@ -307,7 +323,11 @@ impl Report {
                 self.per_gyro_peak_nms(),
                 self.problem.cmg.k_min,
                 b,
-                if self.problem.gravity_gradient { "gravity gradient" } else { "no torque" },
+                if self.problem.gravity_gradient {
+                    "gravity gradient"
+                } else {
+                    "no torque"
+                },
                 self.per_gyro_peak_nms() / b
             );
             t += &format!(
@@ -333,7 +353,10 @@ impl Report {
             s.residuals.complementarity,
             self.problem.solver.tolerance
         );
-        t += &format!("  mesh                {:?} LG nodes per segment\n", self.plan.zocp.mesh.nodes);
+        t += &format!(
+            "  mesh                {:?} LG nodes per segment\n",
+            self.plan.zocp.mesh.nodes
+        );
         t
     }
 }

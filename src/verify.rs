@@ -52,7 +52,13 @@ pub fn verify(plan: &Plan, times_s: &[f64], planned_h: &[f64]) -> Verification {
     let u = &plan.zocp.units;
     let nd_model = &plan.zocp.ocp.functions.functions.model;
     let sol = &plan.solution;
-    let x0: Vec<f64> = plan.zocp.ocp.initial_state.iter().map(|v| v.unwrap_or(0.0)).collect();
+    let x0: Vec<f64> = plan
+        .zocp
+        .ocp
+        .initial_state
+        .iter()
+        .map(|v| v.unwrap_or(0.0))
+        .collect();
     let x0 = SVector::<f64, 9>::from_fn(|i, _| x0[i]);
     let t_nd: Vec<f64> = times_s.iter().map(|t| t / u.time_s()).collect();
     let breaks = sol.breaks();
@@ -79,7 +85,10 @@ pub fn verify(plan: &Plan, times_s: &[f64], planned_h: &[f64]) -> Verification {
     let (samples, steps) = match integrate(f, 0.0, x0, &t_nd, &breaks, tol) {
         Propagation::Done { samples, steps } => (samples, steps),
         Propagation::Failed { t_reached, reason } => {
-            return fail(format!("propagation stopped at t = {:.3} s: {reason}", t_reached * u.time_s()));
+            return fail(format!(
+                "propagation stopped at t = {:.3} s: {reason}",
+                t_reached * u.time_s()
+            ));
         }
     };
     let Some(last) = samples.last() else {
@@ -92,14 +101,24 @@ pub fn verify(plan: &Plan, times_s: &[f64], planned_h: &[f64]) -> Verification {
     let shadow = -sigma / sigma.norm_squared().max(1e-300);
     let att = (sigma - sigma_f).norm().min((shadow - sigma_f).norm());
     let c_err = model::dcm(&sigma) * model::dcm(&sigma_f).transpose();
-    let angle_deg = ((c_err.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
-    let w_err = (Vector3::new(last[3], last[4], last[5]) - Vector3::new(target(3), target(4), target(5))).norm()
+    let angle_deg = ((c_err.trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    let w_err = (Vector3::new(last[3], last[4], last[5])
+        - Vector3::new(target(3), target(4), target(5)))
+    .norm()
         * u.n_rad_s;
     let hbar = u.momentum_nms();
     let h_err = (m[6].is_some()).then(|| {
-        (Vector3::new(last[6], last[7], last[8]) - Vector3::new(target(6), target(7), target(8))).norm() * hbar
+        (Vector3::new(last[6], last[7], last[8]) - Vector3::new(target(6), target(7), target(8)))
+            .norm()
+            * hbar
     });
-    let h_prop: Vec<f64> = samples.iter().map(|x| (x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt() * hbar).collect();
+    let h_prop: Vec<f64> = samples
+        .iter()
+        .map(|x| (x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt() * hbar)
+        .collect();
     let peak = h_prop.iter().copied().fold(0.0, f64::max);
     let dev = h_prop
         .iter()

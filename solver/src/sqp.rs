@@ -414,6 +414,8 @@ pub fn solve<D: Derivatives>(
     }
     let mut merit = Merit { rho: 1.0 };
     let mut prox = settings.proximal;
+    // Consecutive restoration steps that reduced the ℓ1 violation by < 0.1 %.
+    let mut restoration_stall = 0;
     if settings.verbose {
         eprintln!(
             "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9}",
@@ -512,6 +514,24 @@ pub fn solve<D: Derivatives>(
             let Some(y_new) = accepted else {
                 return run.finish(Status::SubproblemInfeasible, iter, y, lambda, ev.objective);
             };
+            // Restoration that no longer reduces the violation has found a
+            // local minimiser of the infeasibility.
+            let te = tr.evaluate(&y_new, false);
+            let (new_l1, _) = Merit::violation(tr, &te.constraints, &y_new);
+            restoration_stall = if new_l1 > (1.0 - 1e-3) * viol_l1 {
+                restoration_stall + 1
+            } else {
+                0
+            };
+            if restoration_stall >= 5 {
+                return run.finish(
+                    Status::SubproblemInfeasible,
+                    iter,
+                    y_new,
+                    lambda,
+                    te.objective,
+                );
+            }
             run.record(
                 IterationLog {
                     iteration: iter,

@@ -11,8 +11,8 @@ use std::path::Path;
 use nalgebra::{Matrix3, Vector3};
 
 pub use spec::{
-    AxisSpec, CmgSpec, ConstraintsSpec, EnvironmentSpec, HessianSpec, InertiaSpec, ManeuverSpec, NamedAxis,
-    ObjectiveKind, ObjectiveSpec, OrbitSpec, ProblemSpec, SolverSpec, StationSpec,
+    AxisSpec, CmgSpec, ConstraintsSpec, EnvironmentSpec, HessianSpec, InertiaSpec, ManeuverSpec,
+    NamedAxis, ObjectiveKind, ObjectiveSpec, OrbitSpec, ProblemSpec, SolverSpec, StationSpec,
     TranscriptionSpec,
 };
 

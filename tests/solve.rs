@@ -1,0 +1,149 @@
+//! `zpm solve` end to end on the paper's yaw 90° (no torque), whose optimum
+//! is known exactly: conservation fixes `|h(Δt)| = n|Jy − Jx| = 2200 N·m·s`.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("zpm-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn zpm(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_zpm"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn yaw90_peak_is_n_times_inertia_difference() {
+    let out_dir = tmp("yaw90");
+    let out = zpm(&[
+        "solve",
+        "problems/yaw90.json",
+        "--json",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["status"], "converged");
+    let exact = 0.0011 * (5e6 - 3e6);
+    for key in [
+        "peak_momentum_Nms",
+        "peak_momentum_nodes_Nms",
+        "propagated_peak_momentum_Nms",
+    ] {
+        let peak = s[key].as_f64().unwrap();
+        // The peak can not be below the final |h|; the optimum attains it.
+        assert!(
+            (peak - exact).abs() <= 1e-3 * exact,
+            "{key} = {peak} vs {exact}"
+        );
+        assert!(
+            peak >= exact * (1.0 - 1e-6),
+            "{key} = {peak} below conservation"
+        );
+    }
+    let v = &s["verification"];
+    assert!(v["final_attitude_error"].as_f64().unwrap() < 1e-3);
+    assert!(v["final_rate_error_rad_s"].as_f64().unwrap() < 1e-5);
+    assert!(s["solver"]["residuals"]["stationarity"].as_f64().unwrap() <= 1e-8);
+
+    // The trajectory file contract (MODEL.md §8).
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("trajectory.json")).unwrap())
+            .unwrap();
+    assert_eq!(t["status"], "converged");
+    assert_eq!(t["problem"]["name"], "yaw90");
+    let n_states = t["states"]["t_s"].as_array().unwrap().len();
+    // τ0, 40 nodes and every segment's end: 1 + 40 + 8.
+    assert_eq!(n_states, 49);
+    for k in ["sigma", "omega_rad_s", "h_Nms"] {
+        assert_eq!(t["states"][k].as_array().unwrap().len(), n_states);
+    }
+    assert_eq!(t["controls"]["u_Nm"].as_array().unwrap().len(), 40);
+    let dense = t["dense"]["t_s"].as_array().unwrap();
+    assert!(dense.len() >= 2001);
+    assert_eq!(dense.last().unwrap().as_f64().unwrap(), 6000.0);
+    let times: Vec<f64> = t["states"]["t_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(times.windows(2).all(|w| w[0] <= w[1]));
+    for k in [
+        "final_attitude_error",
+        "final_rate_error_rad_s",
+        "propagated_peak_momentum_Nms",
+    ] {
+        assert!(t["verification"][k].is_f64(), "{k}");
+    }
+    let csv = std::fs::read_to_string(out_dir.join("trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2002);
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}
+
+#[test]
+fn too_small_gyros_find_no_path() {
+    // h0 = 400 N·m·s < 2200 / 4.35: no ZPM path can exist.
+    let dir = tmp("h0");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap())
+            .unwrap();
+    spec["cmg"]["h0_Nms"] = serde_json::json!(400.0);
+    let f = dir.join("yaw90_h0_400.json");
+    std::fs::write(&f, spec.to_string()).unwrap();
+    let out_dir = dir.join("out");
+    let out = zpm(&[
+        "solve",
+        f.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("no path found"), "{text}");
+    assert!(
+        !out_dir.join("trajectory.json").exists(),
+        "a trajectory was claimed"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
+    let out_dir = tmp("bad");
+    let out = zpm(&[
+        "solve",
+        "tests/malformed/negative_duration.json",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("maneuver.duration_s"));
+    let out = zpm(&[
+        "solve",
+        "problems/yaw90.json",
+        "--nodes",
+        "2",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!out_dir.exists());
+}
