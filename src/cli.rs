@@ -75,6 +75,58 @@ pub enum Command {
         #[arg(long)]
         verbose: bool,
     },
+    /// Benchmark: solve time and SQP iterations against the mesh, the time
+    /// split, and Clarabel's QDLDL against faer's LDLᵀ, measured in one run.
+    Bench {
+        /// Problem file (default problems/yaw90.json).
+        #[arg(default_value = "problems/yaw90.json")]
+        problem: PathBuf,
+        /// Meshes as N/K pairs, e.g. 40/8,320/32 (default: 10/1 … 320/32).
+        #[arg(long, value_delimiter = ',')]
+        cases: Vec<String>,
+        /// KKT factorisations to compare.
+        #[arg(long, value_parser = ["qdldl", "faer", "both"], default_value = "qdldl")]
+        kkt: String,
+        /// Repeats per case (the fastest is kept).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// SQP iteration cap (default: the problem's).
+        #[arg(long)]
+        max_iterations: Option<usize>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Audit the analytic bounds against verified optimal paths.
+    Check {
+        /// Problem files.
+        #[arg(required = true)]
+        problems: Vec<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Mesh convergence: solve at N = 20, 30, 40, 60, 80 (five nodes per segment).
+    Converge {
+        /// Problem file.
+        problem: PathBuf,
+        /// Node counts (default 20,30,40,60,80).
+        #[arg(long, value_delimiter = ',')]
+        nodes: Vec<usize>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Regenerate results/ from problems/: Table 2, Fig. 4/5, the audit,
+    /// the studies and REPORT.md.
+    Reproduce {
+        /// Folder of problem files.
+        #[arg(long, default_value = "problems")]
+        problems: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+    },
     /// The paper's Table 2 from problems/, ours beside the printed values;
     /// writes OUT/table2.md and OUT/table2.json.
     Table2 {
@@ -105,6 +157,27 @@ pub fn run(cli: Cli) -> Result<i32, ZpmError> {
             verbose,
         } => cmd_solve(&problem, nodes, segments, out, json, quiet, verbose),
         Command::Bounds { problem, json } => cmd_bounds(&problem, json).map(|_| 0),
+        Command::Check { problems, json } => cmd_check(&problems, json),
+        Command::Converge {
+            problem,
+            nodes,
+            json,
+        } => cmd_converge(&problem, &nodes, json).map(|_| 0),
+        Command::Reproduce { problems, out } => {
+            let written = crate::reproduce::reproduce(&problems, &out, &mut |m| eprintln!("{m}"))?;
+            for w in written {
+                println!("wrote {}", w.display());
+            }
+            Ok(0)
+        }
+        Command::Bench {
+            problem,
+            cases,
+            kkt,
+            repeats,
+            max_iterations,
+            json,
+        } => cmd_bench(&problem, &cases, &kkt, repeats, max_iterations, json).map(|_| 0),
         Command::Envelope {
             array,
             count,
@@ -150,6 +223,116 @@ pub fn mesh_override(
     Ok(Some(crate::problem::split_nodes(n, k)))
 }
 
+fn cmd_check(paths: &[PathBuf], json: bool) -> Result<i32, ZpmError> {
+    let problems: Vec<Problem> = paths
+        .iter()
+        .map(|p| Problem::load(p))
+        .collect::<Result<_, _>>()?;
+    let rows: Vec<crate::audit::AuditRow> =
+        problems.iter().map(|p| crate::audit::audit(p).0).collect();
+    if json {
+        println!(
+            "{}",
+            pretty(&serde_json::to_value(&rows).unwrap_or_default())
+        );
+    } else {
+        print!("{}", crate::audit::table(&rows));
+    }
+    let undecided = rows
+        .iter()
+        .any(|r| r.verdict == crate::audit::Verdict::Undecided);
+    Ok(i32::from(undecided))
+}
+
+fn cmd_converge(path: &std::path::Path, nodes: &[usize], json: bool) -> Result<(), ZpmError> {
+    let p = Problem::load(path)?;
+    let list: Vec<usize> = if nodes.is_empty() {
+        crate::reproduce::STUDY_NODES.to_vec()
+    } else {
+        nodes.to_vec()
+    };
+    let (lo, hi) = crate::problem::NODES_RANGE;
+    if let Some(n) = list.iter().find(|n| **n < lo.max(4) || **n > hi) {
+        return Err(ZpmError::Usage(format!(
+            "--nodes: expected counts in [4, {hi}], got {n}"
+        )));
+    }
+    let rows = crate::reproduce::convergence(&p, &list);
+    if json {
+        println!(
+            "{}",
+            pretty(&serde_json::to_value(&rows).unwrap_or_default())
+        );
+    } else {
+        print!("{}", crate::reproduce::study_table(&rows));
+    }
+    Ok(())
+}
+
+fn cmd_bench(
+    path: &std::path::Path,
+    cases: &[String],
+    kkt: &str,
+    repeats: usize,
+    max_iterations: Option<usize>,
+    json: bool,
+) -> Result<(), ZpmError> {
+    let mut p = Problem::load(path)?;
+    if let Some(m) = max_iterations {
+        if m == 0 {
+            return Err(ZpmError::Usage(
+                "--max-iterations: expected at least 1".into(),
+            ));
+        }
+        p.solver.max_iterations = m;
+    }
+    let mut list = Vec::new();
+    for c in cases {
+        let parsed = c.split_once('/').and_then(|(n, k)| {
+            Some((
+                n.trim().parse::<usize>().ok()?,
+                k.trim().parse::<usize>().ok()?,
+            ))
+        });
+        match parsed {
+            Some((n, k)) if k >= 1 && n >= 2 * k && n <= 500 => list.push((n, k)),
+            _ => {
+                return Err(ZpmError::Usage(format!(
+                    "--cases: expected N/K with 1 ≤ K, 2K ≤ N ≤ 500, got `{c}`"
+                )));
+            }
+        }
+    }
+    if list.is_empty() {
+        list = crate::bench::DEFAULT_CASES.to_vec();
+    }
+    let kkts: Vec<zpm_solver::KktSolver> = match kkt {
+        "faer" => vec![zpm_solver::KktSolver::Faer],
+        "both" => vec![zpm_solver::KktSolver::Qdldl, zpm_solver::KktSolver::Faer],
+        _ => vec![zpm_solver::KktSolver::Qdldl],
+    };
+    let mut rows = Vec::new();
+    for (n, k) in list {
+        for &solver in &kkts {
+            let row = crate::bench::measure(&p, n, k, solver, repeats);
+            if !json {
+                eprint!("{}", crate::bench::table(std::slice::from_ref(&row)));
+            }
+            rows.push(row);
+        }
+    }
+    if json {
+        println!(
+            "{}",
+            pretty(&serde_json::to_value(&rows).unwrap_or_default())
+        );
+    } else {
+        println!("{}: {} repeats per case, fastest kept", p.name, repeats);
+        print!("{}", crate::bench::table(&rows));
+    }
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 fn cmd_solve(
     path: &std::path::Path,
@@ -167,7 +350,13 @@ fn cmd_solve(
     let written = if report.outcome == crate::trajectory::Outcome::SubproblemInfeasible {
         Vec::new()
     } else {
-        report.write(&out)?
+        let mut w = report.write(&out)?;
+        let title = format!(
+            "{}: {}",
+            report.problem.name, report.problem.spec.description
+        );
+        w.extend(crate::plots::figure(&report, &out, "trajectory", &title)?);
+        w
     };
     if json {
         println!("{}", pretty(&report.summary()));

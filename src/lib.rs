@@ -10,6 +10,8 @@
 //! - [`propagate`]: adaptive Runge–Kutta propagation (verification).
 //! - [`cli`]: the command line.
 
+pub mod audit;
+pub mod bench;
 pub mod bounds;
 pub mod cli;
 pub mod cmg;
@@ -17,8 +19,10 @@ pub mod error;
 pub mod model;
 pub mod output;
 pub mod plan;
+pub mod plots;
 pub mod problem;
 pub mod propagate;
+pub mod reproduce;
 pub mod table2;
 pub mod trajectory;
 pub mod verify;

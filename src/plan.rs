@@ -200,20 +200,55 @@ pub fn build(p: &Problem, nodes_per_segment: Option<Vec<usize>>) -> ZpmOcp {
 /// (LVLH hold plus the eigen-axis rate), zero control and the initial
 /// momentum held; `p̄` the largest guessed `|h̄|`.
 pub fn default_guess(p: &Problem, units: &Units) -> Guess {
+    guess(p, units, GuessKind::SmoothEigenAxis)
+}
+
+/// Initial guesses for studies of local optima.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GuessKind {
+    /// Eigen-axis rotation with a smoothstep profile (the default).
+    SmoothEigenAxis,
+    /// Eigen-axis rotation at constant rate.
+    LinearEigenAxis,
+    /// Eigen-axis attitude profile, but LVLH-hold rates (no maneuver rate).
+    HoldRates,
+}
+
+impl GuessKind {
+    /// All kinds.
+    pub const ALL: [GuessKind; 3] = [
+        GuessKind::SmoothEigenAxis,
+        GuessKind::LinearEigenAxis,
+        GuessKind::HoldRates,
+    ];
+}
+
+/// An initial guess of the given kind (nondimensional).
+pub fn guess(p: &Problem, units: &Units, kind: GuessKind) -> Guess {
     let m = p.maneuver.clone();
     let t_end = m.duration_s / units.time_s();
     let h0 = m.h_initial_nms / units.momentum_nms();
     let c0 = model::dcm(&m.sigma0);
+    let profile = move |s: f64| match kind {
+        GuessKind::LinearEigenAxis => (s, 1.0),
+        _ => (s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)),
+    };
     let sigma_at = move |t: f64| {
         let s = (t / t_end).clamp(0.0, 1.0);
-        let smooth = s * s * (3.0 - 2.0 * s);
-        model::mrp_from_dcm(&(model::dcm_from_axis_angle(&m.axis, m.angle_rad * smooth) * c0))
+        let (f, _) = profile(s);
+        model::mrp_from_dcm(&(model::dcm_from_axis_angle(&m.axis, m.angle_rad * f) * c0))
     };
     let axis = m.axis;
     let angle = m.angle_rad;
     let state = move |t: f64| {
         let s = (t / t_end).clamp(0.0, 1.0);
-        let rate = angle * 6.0 * s * (1.0 - s) / t_end;
+        let (_, df) = profile(s);
+        let rate = if kind == GuessKind::HoldRates {
+            0.0
+        } else {
+            angle * df / t_end
+        };
         let sigma = sigma_at(t);
         let w = model::orbit_frame_rate(&sigma, 1.0) + axis * rate;
         vec![

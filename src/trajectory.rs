@@ -119,8 +119,25 @@ pub fn sample(plan: &Plan, duration_s: f64, count: usize) -> Dense {
 
 /// Solve `p` (optionally on another mesh), sample, verify.
 pub fn run(p: Problem, nodes_per_segment: Option<Vec<usize>>, verbose: bool) -> Report {
+    run_with_guess(
+        p,
+        nodes_per_segment,
+        plan::GuessKind::SmoothEigenAxis,
+        verbose,
+    )
+}
+
+/// [`run`] from a chosen initial guess.
+pub fn run_with_guess(
+    p: Problem,
+    nodes_per_segment: Option<Vec<usize>>,
+    kind: plan::GuessKind,
+    verbose: bool,
+) -> Report {
     let settings = plan::settings(&p, verbose);
-    let plan = Plan::solve(&p, nodes_per_segment, None, &settings);
+    let units = plan::Units::of(&p);
+    let guess = plan::guess(&p, &units, kind);
+    let plan = Plan::solve(&p, nodes_per_segment, Some(guess), &settings);
     let dense = sample(&plan, p.maneuver.duration_s, DENSE_POINTS);
     let verification = verify::verify(&plan, &dense.t_s, &dense.h_norm_nms);
     let outcome = match plan.solution.status {

@@ -1,15 +1,11 @@
 //! Analytic existence bounds (Table 1) and Table 2.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
+use common::{root, zpm};
 
 use approx::assert_relative_eq;
 use zpm::Problem;
 use zpm::bounds::{self, Coverage, Term, Verdict};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn load(stem: &str) -> Problem {
     Problem::load(&root().join(format!("problems/{stem}.json"))).unwrap()
@@ -140,14 +136,6 @@ fn verdict_for_given_hardware() {
     let b = bounds::compute(&load("yaw180"));
     // Between the boundary (505.7) and the process (962.9) terms.
     assert_eq!(b.no_torque.verdict(700.0), Verdict::BelowProcessTerm);
-}
-
-fn zpm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_zpm"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 #[test]

@@ -1,25 +1,15 @@
 //! `zpm solve` end to end on the paper's yaw 90° (no torque), whose optimum
 //! is known exactly: conservation fixes `|h(Δt)| = n|Jy − Jx| = 2200 N·m·s`.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
+use common::{root, zpm};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("zpm-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
-}
-
-fn zpm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_zpm"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 #[test]

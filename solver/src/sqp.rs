@@ -680,10 +680,12 @@ pub fn solve<D: Derivatives>(
         }
         // Levenberg–Marquardt-style damping: a step the line search had to
         // cut asks for more proximal weight, a full step for less.
+        // Asymmetric (as Nielsen's rule for Levenberg–Marquardt) so that it
+        // settles instead of alternating between long and cut steps.
         prox = if alpha < 0.5 {
             (prox * 10.0).max(1e-6)
         } else {
-            (prox * 0.1).max(settings.proximal)
+            (prox / 3.0).max(settings.proximal)
         };
     }
     let iters = settings.max_iterations;

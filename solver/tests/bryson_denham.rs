@@ -2,33 +2,15 @@
 //! `x(0) = 0, v(0) = 1, x(1) = 0, v(1) = −1`. `J* = 4/(9l) = 4`, with the
 //! constraint active on `[3l, 1 − 3l]`.
 
-use zpm_solver::{
-    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, Settings, Status, solve,
-};
+mod common;
+use common::DoubleIntegrator;
+
+use zpm_solver::{AutoDiff, Bounds, Guess, Mesh, Ocp, Settings, Status, solve};
 
 const L: f64 = 1.0 / 9.0;
 
-struct BrysonDenham;
-
-impl OcpFunctions for BrysonDenham {
-    fn dims(&self) -> Dims {
-        Dims {
-            nx: 2,
-            nu: 1,
-            np: 0,
-            ng: 0,
-            ne: 0,
-        }
-    }
-    fn node<T: Scalar>(&self, _t: f64, x: &[T], u: &[T], _p: &[T], out: &mut [T]) {
-        out[0] = x[1];
-        out[1] = u[0];
-        out[2] = u[0] * u[0] * 0.5;
-    }
-}
-
-fn problem() -> Ocp<AutoDiff<BrysonDenham, 3, 4>> {
-    let mut ocp = Ocp::new(AutoDiff::new(BrysonDenham), 0.0, 1.0);
+fn problem() -> Ocp<AutoDiff<DoubleIntegrator, 3, 4>> {
+    let mut ocp = Ocp::new(AutoDiff::new(DoubleIntegrator), 0.0, 1.0);
     ocp.initial_state = vec![Some(0.0), Some(1.0)];
     ocp.final_state = vec![Some(0.0), Some(-1.0)];
     ocp.state_bounds = Bounds {

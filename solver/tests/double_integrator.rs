@@ -2,26 +2,10 @@
 //! `x(1) = 1` at rest. Optimum `u = 6 − 12t`, `J* = 6`, costates
 //! `λ₁ = −12`, `λ₂ = 12t − 6`.
 
-use zpm_solver::{AutoDiff, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, Settings, Status, solve};
+mod common;
+use common::DoubleIntegrator;
 
-struct DoubleIntegrator;
-
-impl OcpFunctions for DoubleIntegrator {
-    fn dims(&self) -> Dims {
-        Dims {
-            nx: 2,
-            nu: 1,
-            np: 0,
-            ng: 0,
-            ne: 0,
-        }
-    }
-    fn node<T: Scalar>(&self, _t: f64, x: &[T], u: &[T], _p: &[T], out: &mut [T]) {
-        out[0] = x[1];
-        out[1] = u[0];
-        out[2] = u[0] * u[0] * 0.5;
-    }
-}
+use zpm_solver::{AutoDiff, Guess, Mesh, Ocp, Settings, Status, solve};
 
 fn problem() -> Ocp<AutoDiff<DoubleIntegrator, 3, 4>> {
     let mut ocp = Ocp::new(AutoDiff::new(DoubleIntegrator), 0.0, 1.0);

@@ -2,28 +2,10 @@
 //! 10 in unit time from rest to rest (at most 1/4). The solver must say so
 //! at once, not loop.
 
-use zpm_solver::{
-    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, Settings, Status, solve,
-};
+mod common;
+use common::DoubleIntegrator;
 
-struct DoubleIntegrator;
-
-impl OcpFunctions for DoubleIntegrator {
-    fn dims(&self) -> Dims {
-        Dims {
-            nx: 2,
-            nu: 1,
-            np: 0,
-            ng: 0,
-            ne: 0,
-        }
-    }
-    fn node<T: Scalar>(&self, _t: f64, x: &[T], u: &[T], _p: &[T], out: &mut [T]) {
-        out[0] = x[1];
-        out[1] = u[0];
-        out[2] = u[0] * u[0] * 0.5;
-    }
-}
+use zpm_solver::{AutoDiff, Bounds, Guess, Mesh, Ocp, Settings, Status, solve};
 
 #[test]
 fn reported_infeasible_in_the_first_iterations() {

@@ -1,0 +1,150 @@
+//! `zpm bench`: solve time and SQP iterations against the mesh, the share
+//! of time in derivatives, Hessians, assembly, subproblems and line search,
+//! and Clarabel's two KKT factorisations side by side, all in one run.
+
+use serde::Serialize;
+use zpm_solver::KktSolver;
+
+use crate::plan::{self, Plan};
+use crate::problem::Problem;
+
+/// One measured configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    /// Total LG nodes.
+    pub nodes: usize,
+    /// Segments.
+    pub segments: usize,
+    /// KKT factorisation.
+    pub kkt: String,
+    /// NLP variables.
+    pub variables: usize,
+    /// Jacobian triplets.
+    pub jacobian_nonzeros: usize,
+    /// SQP status.
+    pub status: String,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// Interior-point iterations over all subproblems.
+    pub qp_iterations: u64,
+    /// Wall time (ms), best of the repeats.
+    pub total_ms: f64,
+    /// Wall time per SQP iteration (ms).
+    pub ms_per_iteration: f64,
+    /// Shares of the total (derivatives, Hessian, assembly, QP, line search).
+    pub share: [f64; 5],
+    /// Dense-free peak at the nodes (N·m·s).
+    #[serde(rename = "peak_nodes_Nms")]
+    pub peak_nodes_nms: f64,
+}
+
+/// The default cases: `(nodes, segments)`.
+pub const DEFAULT_CASES: [(usize, usize); 9] = [
+    (10, 1),
+    (20, 1),
+    (40, 1),
+    (40, 4),
+    (40, 8),
+    (80, 1),
+    (80, 8),
+    (160, 8),
+    (320, 32),
+];
+
+/// Run one configuration `repeats` times and keep the fastest.
+pub fn measure(
+    p: &Problem,
+    nodes: usize,
+    segments: usize,
+    kkt: KktSolver,
+    repeats: usize,
+) -> BenchRow {
+    let mesh = crate::problem::split_nodes(nodes, segments);
+    let mut settings = plan::settings(p, false);
+    settings.kkt_solver = kkt;
+    let mut best: Option<Plan> = None;
+    for _ in 0..repeats.max(1) {
+        let plan = Plan::solve(p, Some(mesh.clone()), None, &settings);
+        let faster = best
+            .as_ref()
+            .is_none_or(|b| plan.solution.timing.total < b.solution.timing.total);
+        if faster {
+            best = Some(plan);
+        }
+    }
+    let Some(plan) = best else {
+        unreachable!("at least one repeat ran")
+    };
+    let s = &plan.solution;
+    let t = &s.timing;
+    let total = t.total.max(1e-12);
+    let n_vars = s.states.len() * 9 + s.controls.len() * 3 + 1;
+    BenchRow {
+        nodes,
+        segments,
+        kkt: match kkt {
+            KktSolver::Qdldl => "qdldl".into(),
+            KktSolver::Faer => "faer".into(),
+        },
+        variables: n_vars,
+        jacobian_nonzeros: s.jacobian_nonzeros,
+        status: s.status.as_str().into(),
+        iterations: s.iterations,
+        qp_iterations: s.qp_iterations,
+        total_ms: t.total * 1e3,
+        ms_per_iteration: t.total * 1e3 / s.iterations.max(1) as f64,
+        share: [
+            t.derivatives / total,
+            t.hessian / total,
+            t.assembly / total,
+            t.qp / total,
+            t.line_search / total,
+        ],
+        peak_nodes_nms: plan.peak_nodes_nms(),
+    }
+}
+
+/// Text table of rows.
+pub fn table(rows: &[BenchRow]) -> String {
+    let mut s = format!(
+        "{:>5} {:>4} {:>6} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>12}\n",
+        "N",
+        "K",
+        "kkt",
+        "vars",
+        "jac nnz",
+        "status",
+        "its",
+        "qp its",
+        "total ms",
+        "ms/it",
+        "deriv",
+        "hess",
+        "asm",
+        "qp",
+        "ls",
+        "peak N·m·s"
+    );
+    for r in rows {
+        s += &format!(
+            "{:>5} {:>4} {:>6} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>12.3}\n",
+            r.nodes,
+            r.segments,
+            r.kkt,
+            r.variables,
+            r.jacobian_nonzeros,
+            r.status,
+            r.iterations,
+            r.qp_iterations,
+            r.total_ms,
+            r.ms_per_iteration,
+            100.0 * r.share[0],
+            100.0 * r.share[1],
+            100.0 * r.share[2],
+            100.0 * r.share[3],
+            100.0 * r.share[4],
+            r.peak_nodes_nms
+        );
+    }
+    s
+}

@@ -1,0 +1,20 @@
+//! Shared helpers: the crate root and the `zpm` binary.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// The crate root (where `problems/` and `results/` live).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Run the `zpm` binary in the crate root.
+pub fn zpm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_zpm"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap()
+}

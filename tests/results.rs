@@ -1,0 +1,63 @@
+//! The committed `results/` must match what the code computes now.
+//! The fast check re-solves Fig. 4 (about a second); the full audit is
+//! behind `--ignored` (minutes: `cargo test --release -- --ignored`).
+
+use std::path::PathBuf;
+
+use zpm::Problem;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn committed(name: &str) -> serde_json::Value {
+    let path = root().join("results").join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} — run `cargo run --release -- reproduce`",
+            path.display()
+        )
+    });
+    serde_json::from_str(&text).unwrap()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1.0)
+}
+
+#[test]
+fn fig4_is_current() {
+    let c = committed("fig4.json");
+    let p = Problem::load(&root().join("problems/yaw90.json")).unwrap();
+    let (row, _) = zpm::audit::audit(&p);
+    assert_eq!(
+        c["status"],
+        row.status.as_str(),
+        "results/fig4.json is stale"
+    );
+    let peak = c["peak_momentum_Nms"].as_f64().unwrap();
+    assert!(
+        close(peak, row.peak_nms),
+        "results/fig4.json is stale: {peak} vs {}",
+        row.peak_nms
+    );
+}
+
+#[test]
+#[ignore]
+fn audit_is_current() {
+    let c = committed("audit.json");
+    let rows = c.as_array().unwrap();
+    for r in rows {
+        let name = r["problem"].as_str().unwrap();
+        let p = Problem::load(&root().join(format!("problems/{name}.json"))).unwrap();
+        let (row, _) = zpm::audit::audit(&p);
+        assert_eq!(r["status"], row.status.as_str(), "{name}: stale status");
+        let peak = r["peak_Nms"].as_f64().unwrap();
+        assert!(
+            close(peak, row.peak_nms),
+            "{name}: stale peak {peak} vs {}",
+            row.peak_nms
+        );
+    }
+}
