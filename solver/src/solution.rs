@@ -125,7 +125,8 @@ pub fn solve<D: Derivatives>(
     guess: &Guess,
     settings: &Settings,
 ) -> Solution {
-    let mut tr = Transcription::new(ocp, mesh);
+    let objective_only = settings.hessian == crate::sqp::HessianModel::Objective;
+    let mut tr = Transcription::new(ocp, mesh, objective_only);
     let y0 = tr.pack(guess);
     let res = sqp::solve(&mut tr, y0, settings);
     let d = ocp.dims();

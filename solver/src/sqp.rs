@@ -26,9 +26,14 @@ pub struct Settings {
     /// Smallest step length before the line search fails.
     pub min_step: f64,
     /// Smallest diagonal added to the convexified Hessian (scaled
-    /// variables); it grows tenfold after a step cut below one half and
-    /// shrinks tenfold after a longer one.
+    /// variables). It is multiplied by `damping_increase` after a step cut
+    /// below one half (capped at 1e3) and divided by `damping_decrease`
+    /// after a longer one, as in Levenberg–Marquardt.
     pub proximal: f64,
+    /// Factor on the proximal weight after a cut step.
+    pub damping_increase: f64,
+    /// Divisor of the proximal weight after a long step.
+    pub damping_decrease: f64,
     /// Try a second-order correction when the full step is rejected.
     pub second_order_correction: bool,
     /// Choose objective and row scales from the initial guess's derivatives.
@@ -64,6 +69,10 @@ impl Default for Settings {
             armijo: 1e-4,
             min_step: 1e-10,
             proximal: 1e-8,
+            // Chosen on the ZPM problem set (×3/÷1.5 beat ×10/÷3, ×4/÷2 and
+            // ×10/÷10 on yaw 90° with 1 and 8 segments, roll 90°, yaw 180°).
+            damping_increase: 3.0,
+            damping_decrease: 1.5,
             second_order_correction: true,
             autoscale: true,
             initial_multipliers: true,
@@ -680,12 +689,12 @@ pub fn solve<D: Derivatives>(
         }
         // Levenberg–Marquardt-style damping: a step the line search had to
         // cut asks for more proximal weight, a full step for less.
-        // Asymmetric (as Nielsen's rule for Levenberg–Marquardt) so that it
-        // settles instead of alternating between long and cut steps.
+        // Asymmetric, so that it settles instead of alternating between
+        // long and cut steps.
         prox = if alpha < 0.5 {
-            (prox * 10.0).max(1e-6)
+            (prox * settings.damping_increase).clamp(1e-6, 1e3)
         } else {
-            (prox / 3.0).max(settings.proximal)
+            (prox / settings.damping_decrease).max(settings.proximal)
         };
     }
     let iters = settings.max_iterations;

@@ -109,6 +109,13 @@ pub struct Transcription<'a, D: Derivatives> {
     pub hess_rows: Vec<usize>,
     /// Hessian triplet columns.
     pub hess_cols: Vec<usize>,
+    /// Structural non-zeros of the node Jacobian (`outputs × nz`, row-major).
+    pub(crate) node_jac_mask: Vec<bool>,
+    /// Groups of node variables whose Hessian entries may be non-zero
+    /// (connected components of the probed pattern; dense within a group).
+    pub(crate) node_hess_groups: Vec<Vec<usize>>,
+    /// The same for the endpoint variable.
+    pub(crate) end_hess_groups: Vec<Vec<usize>>,
     pub(crate) fixed_initial: Vec<(usize, f64)>,
     pub(crate) fixed_final: Vec<(usize, f64)>,
     // Workspaces: node outputs and Jacobians, endpoint outputs and Jacobian.
@@ -133,8 +140,10 @@ pub struct Evaluation {
 }
 
 impl<'a, D: Derivatives> Transcription<'a, D> {
-    /// Transcribe `ocp` on `mesh`.
-    pub fn new(ocp: &'a Ocp<D>, mesh: &Mesh) -> Self {
+    /// Transcribe `ocp` on `mesh`. With `objective_hessian_only` the
+    /// Hessian pattern holds only the objective's curvature (the SQP's
+    /// [`crate::sqp::HessianModel::Objective`]).
+    pub fn new(ocp: &'a Ocp<D>, mesh: &Mesh, objective_hessian_only: bool) -> Self {
         let dims = ocp.dims();
         let (nx, nu, np) = (dims.nx, dims.nu, dims.np);
         let span = ocp.tf - ocp.t0;
@@ -207,6 +216,8 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
 
         let no = dims.node_outputs();
         let nz = dims.nz();
+        let (node_jac_mask, node_hess_groups, end_hess_groups) =
+            probe_structure(ocp, &dims, objective_hessian_only);
         let mut t = Self {
             ocp,
             dims,
@@ -227,6 +238,9 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             jac_cols: Vec::new(),
             hess_rows: Vec::new(),
             hess_cols: Vec::new(),
+            node_jac_mask,
+            node_hess_groups,
+            end_hess_groups,
             fixed_initial,
             fixed_final,
             node_out: vec![0.0; n_nodes * no],
@@ -400,7 +414,9 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                 for i in 0..nx {
                     let f = -0.5 * seg.h / sx[i];
                     for (m, &c) in zc.iter().enumerate() {
-                        emit(row0 + i, c, f * jac[i * nz + m] * self.var_scale[c]);
+                        if self.node_jac_mask[i * nz + m] {
+                            emit(row0 + i, c, f * jac[i * nz + m] * self.var_scale[c]);
+                        }
                     }
                 }
             }
@@ -417,7 +433,9 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                 for i in 0..nx {
                     let f = -0.5 * seg.h * seg.lg.weights[kl] / sx[i];
                     for (m, &c) in zc.iter().enumerate() {
-                        emit(qr + i, c, f * jac[i * nz + m] * self.var_scale[c]);
+                        if self.node_jac_mask[i * nz + m] {
+                            emit(qr + i, c, f * jac[i * nz + m] * self.var_scale[c]);
+                        }
                     }
                 }
             }
@@ -450,11 +468,13 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                 for j in 0..d.ng {
                     let row = self.m_eq + k * d.ng + j;
                     for (m, &c) in zc.iter().enumerate() {
-                        emit(
-                            row,
-                            c,
-                            self.path_scale[j] * jac[(nx + 1 + j) * nz + m] * self.var_scale[c],
-                        );
+                        if self.node_jac_mask[(nx + 1 + j) * nz + m] {
+                            emit(
+                                row,
+                                c,
+                                self.path_scale[j] * jac[(nx + 1 + j) * nz + m] * self.var_scale[c],
+                            );
+                        }
                     }
                 }
             }
@@ -573,20 +593,23 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
 
     fn hessian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
         let (mut rows, mut cols) = (Vec::new(), Vec::new());
-        let mut block = |cs: &[usize]| {
-            for a in 0..cs.len() {
-                for b in a..cs.len() {
-                    rows.push(cs[a].min(cs[b]));
-                    cols.push(cs[a].max(cs[b]));
+        let mut block = |cs: &[usize], groups: &[Vec<usize>]| {
+            for g in groups {
+                for a in 0..g.len() {
+                    for b in a..g.len() {
+                        let (ca, cb) = (cs[g[a]], cs[g[b]]);
+                        rows.push(ca.min(cb));
+                        cols.push(ca.max(cb));
+                    }
                 }
             }
         };
         for (s, seg) in self.segments.iter().enumerate() {
             for k in seg.node0..seg.node0 + seg.lg.len() {
-                block(&self.z_cols(s, k));
+                block(&self.z_cols(s, k), &self.node_hess_groups);
             }
         }
-        block(&self.e_cols());
+        block(&self.e_cols(), &self.end_hess_groups);
         for i in 0..self.n {
             rows.push(i);
             cols.push(i);
@@ -631,6 +654,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                     &mut h[..nz * nz],
                     &cols,
                     &self.var_scale,
+                    &self.node_hess_groups,
                     convexify,
                 );
             }
@@ -654,6 +678,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             &mut h[..nze * nze],
             &ec,
             &self.var_scale,
+            &self.end_hess_groups,
             convexify,
         );
         vals.extend(std::iter::repeat_n(prox, self.n));
@@ -731,29 +756,142 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
 }
 
 /// Scale a symmetric block to the NLP's variables (`S H S`), optionally
-/// clip its eigenvalues at zero, and push its upper triangle (pattern order).
-fn push_block(vals: &mut Vec<f64>, h: &mut [f64], cols: &[usize], scale: &[f64], convexify: bool) {
+/// clip each group's eigenvalues at zero (groups are the connected
+/// components of the block's pattern, so clipping them one by one is the
+/// same as clipping the block), and push each group's upper triangle in
+/// pattern order.
+fn push_block(
+    vals: &mut Vec<f64>,
+    h: &mut [f64],
+    cols: &[usize],
+    scale: &[f64],
+    groups: &[Vec<usize>],
+    convexify: bool,
+) {
     let n = cols.len();
     for a in 0..n {
         for b in 0..n {
             h[a * n + b] *= scale[cols[a]] * scale[cols[b]];
         }
     }
-    let m = nalgebra::DMatrix::from_row_slice(n, n, h);
-    let m = (&m + m.transpose()) * 0.5;
-    let zero = m.iter().all(|v| *v == 0.0);
-    let psd = if !convexify || zero {
-        m
-    } else {
-        let eig = m.symmetric_eigen();
-        let clipped = eig.eigenvalues.map(|l| l.max(0.0));
-        &eig.eigenvectors
-            * nalgebra::DMatrix::from_diagonal(&clipped)
-            * eig.eigenvectors.transpose()
-    };
-    for a in 0..n {
-        for b in a..n {
-            vals.push(psd[(a, b)]);
+    for g in groups {
+        let m = g.len();
+        let sub = nalgebra::DMatrix::from_fn(m, m, |i, j| {
+            0.5 * (h[g[i] * n + g[j]] + h[g[j] * n + g[i]])
+        });
+        let zero = sub.iter().all(|v| *v == 0.0);
+        let psd = if !convexify || zero {
+            sub
+        } else {
+            let eig = sub.symmetric_eigen();
+            let clipped = eig.eigenvalues.map(|l| l.max(0.0));
+            &eig.eigenvectors
+                * nalgebra::DMatrix::from_diagonal(&clipped)
+                * eig.eigenvectors.transpose()
+        };
+        for a in 0..m {
+            for b in a..m {
+                vals.push(psd[(a, b)]);
+            }
         }
     }
+}
+
+/// Deterministic pseudo-random numbers in ±[0.2, 1] for structure probes.
+fn probe_value(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let u = ((*state >> 11) as f64) / ((1u64 << 53) as f64);
+    let r = 0.2 + 0.8 * u;
+    if (*state >> 7) & 1 == 0 { r } else { -r }
+}
+
+/// Probe the node and endpoint functions at three pseudo-random points
+/// (scaled by the problem's variable scales) for the structural non-zeros
+/// of the node Jacobian and the Hessian groups. An entry that is zero at
+/// all three generic points is structurally zero.
+fn probe_structure<D: Derivatives>(
+    ocp: &Ocp<D>,
+    d: &Dims,
+    objective_only: bool,
+) -> (Vec<bool>, Vec<Vec<usize>>, Vec<Vec<usize>>) {
+    let (nz, no, nze, ne) = (d.nz(), d.node_outputs(), d.nze(), d.endpoint_outputs());
+    let sc = &ocp.scaling;
+    let zscale: Vec<f64> = sc.x.iter().chain(&sc.u).chain(&sc.p).copied().collect();
+    let escale: Vec<f64> = sc.x.iter().chain(&sc.x).chain(&sc.p).copied().collect();
+    let mut rng = 0x5eed_u64;
+    let mut jac_mask = vec![false; no * nz];
+    let mut hmask = vec![false; nz * nz];
+    let mut emask = vec![false; nze * nze];
+    let (mut out, mut jac, mut hess) = (vec![0.0; no], vec![0.0; no * nz], vec![0.0; nz * nz]);
+    let mut ehess = vec![0.0; nze * nze];
+    let mark = |mask: &mut [bool], vals: &[f64]| {
+        for (m, v) in mask.iter_mut().zip(vals) {
+            *m |= *v != 0.0 || !v.is_finite();
+        }
+    };
+    for probe in 0..3 {
+        let t = ocp.t0 + (ocp.tf - ocp.t0) * (0.23 + 0.27 * probe as f64);
+        let z: Vec<f64> = zscale.iter().map(|s| s * probe_value(&mut rng)).collect();
+        ocp.functions.node_jacobian(t, &z, &mut out, &mut jac);
+        mark(&mut jac_mask, &jac);
+        let w: Vec<f64> = (0..no)
+            .map(|i| {
+                let v = probe_value(&mut rng);
+                if objective_only && i != d.nx { 0.0 } else { v }
+            })
+            .collect();
+        ocp.functions.node_hessian(t, &z, &w, &mut hess);
+        mark(&mut hmask, &hess);
+        let ze: Vec<f64> = escale.iter().map(|s| s * probe_value(&mut rng)).collect();
+        let we: Vec<f64> = (0..ne)
+            .map(|i| {
+                let v = probe_value(&mut rng);
+                if objective_only && i != 0 { 0.0 } else { v }
+            })
+            .collect();
+        ocp.functions.endpoint_hessian(&ze, &we, &mut ehess);
+        mark(&mut emask, &ehess);
+    }
+    (jac_mask, components(&hmask, nz), components(&emask, nze))
+}
+
+/// Connected components (each ascending) of the variables `mask` touches.
+fn components(mask: &[bool], n: usize) -> Vec<Vec<usize>> {
+    fn find(p: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while p[r] != r {
+            r = p[r];
+        }
+        p[i] = r;
+        r
+    }
+    let mut parent: Vec<usize> = (0..n).collect();
+    let mut used = vec![false; n];
+    for a in 0..n {
+        for b in 0..n {
+            if mask[a * n + b] {
+                used[a] = true;
+                used[b] = true;
+                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                if ra != rb {
+                    parent[ra] = rb;
+                }
+            }
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut group_of_root: Vec<Option<usize>> = vec![None; n];
+    for i in (0..n).filter(|&i| used[i]) {
+        let r = find(&mut parent, i);
+        match group_of_root[r] {
+            Some(g) => groups[g].push(i),
+            None => {
+                group_of_root[r] = Some(groups.len());
+                groups.push(vec![i]);
+            }
+        }
+    }
+    groups
 }
