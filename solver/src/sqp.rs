@@ -440,48 +440,41 @@ pub fn solve<D: Derivatives>(
         let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, &y);
         run.residuals.feasibility = viol_inf;
 
-        // Subproblem at y with the current multiplier estimate.
-        let clock = Instant::now();
+        // Subproblem at y with the current multiplier estimate; an unbounded
+        // or failed subproblem is retried with more proximal weight, up to
+        // three times.
         let lam_h: Vec<f64> = match settings.hessian {
             HessianModel::Lagrangian => lambda.clone(),
             HessianModel::Objective => vec![0.0; lambda.len()],
         };
-        let mut hess = tr.hessian(&y, &lam_h, prox, true);
-        let q = ev.gradient.clone();
-        run.timing.hessian += clock.elapsed().as_secs_f64();
-        let clock = Instant::now();
-        qp.load(
-            &hess,
-            &q,
-            &ev.jacobian,
-            &ev.constraints,
-            &y,
-            &tr.lower,
-            &tr.upper,
-        );
-        run.timing.assembly += clock.elapsed().as_secs_f64();
-        let clock = Instant::now();
-        let mut sol = qp.solve();
-        let mut qp_its = sol.iterations;
-        // An unbounded or failed subproblem: more proximal weight, up to three times.
+        let q = &ev.gradient;
+        let mut qp_its = 0;
         let mut retries = 0;
-        while matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) && retries < 3 {
-            prox = (prox * 1e3).max(1e-6);
-            hess = tr.hessian(&y, &lam_h, prox, true);
+        let (hess, sol) = loop {
+            let clock = Instant::now();
+            let hess = tr.hessian(&y, &lam_h, prox, true);
+            run.timing.hessian += clock.elapsed().as_secs_f64();
+            let clock = Instant::now();
             qp.load(
                 &hess,
-                &q,
+                q,
                 &ev.jacobian,
                 &ev.constraints,
                 &y,
                 &tr.lower,
                 &tr.upper,
             );
-            sol = qp.solve();
+            run.timing.assembly += clock.elapsed().as_secs_f64();
+            let clock = Instant::now();
+            let sol = qp.solve();
+            run.timing.qp += clock.elapsed().as_secs_f64();
             qp_its += sol.iterations;
+            if !matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) || retries == 3 {
+                break (hess, sol);
+            }
+            prox = (prox * 1e3).max(1e-6);
             retries += 1;
-        }
-        run.timing.qp += clock.elapsed().as_secs_f64();
+        };
         run.qp_iterations += u64::from(qp_its);
 
         if sol.status == QpStatus::Infeasible {
@@ -497,7 +490,7 @@ pub fn solve<D: Derivatives>(
                 )
             });
             let rho_e = 1e3 * merit.rho.max(1.0);
-            let Some((d, z, lin_viol, its)) = el.solve(&hess, &q, &ev, &y, rho_e, prox) else {
+            let Some((d, z, lin_viol, its)) = el.solve(&hess, q, &ev, &y, rho_e, prox) else {
                 return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
             };
             run.timing.qp += clock.elapsed().as_secs_f64();
