@@ -359,6 +359,13 @@ impl Report {
             if let Some(f) = &v.failure {
                 t += &format!("  propagation         {f}\n");
             }
+            if self.outcome == Outcome::NotVerified {
+                t += &format!(
+                    "  hint                the collocated path is not accurate enough for open-loop \
+                     propagation; refine the mesh, e.g. --nodes {} (`zpm check` refines by itself)\n",
+                    (4 * self.plan.zocp.mesh.total_nodes()).min(crate::problem::NODES_RANGE.1)
+                );
+            }
         }
         t += &format!(
             "  solver              {} SQP iterations ({} QP), {:.3} s, residuals: feasibility {:.1e}, stationarity {:.1e}, complementarity {:.1e} (tolerance {:.0e})\n",
