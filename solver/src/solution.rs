@@ -131,32 +131,15 @@ pub fn solve<D: Derivatives>(
     let res = sqp::solve(&mut tr, y0, settings);
     let d = ocp.dims();
     let y = &res.y;
+    // Problem units of the variable in column `c`.
+    let value = |c: usize| y[c] * tr.var_scale[c];
     let states: Vec<Vec<f64>> = (0..tr.n_sp)
-        .map(|sp| {
-            (0..d.nx)
-                .map(|i| {
-                    let c = tr.col_x(sp, i);
-                    y[c] * tr.var_scale[c]
-                })
-                .collect()
-        })
+        .map(|sp| (0..d.nx).map(|i| value(tr.col_x(sp, i))).collect())
         .collect();
     let controls: Vec<Vec<f64>> = (0..tr.n_nodes)
-        .map(|k| {
-            (0..d.nu)
-                .map(|i| {
-                    let c = tr.col_u(k, i);
-                    y[c] * tr.var_scale[c]
-                })
-                .collect()
-        })
+        .map(|k| (0..d.nu).map(|i| value(tr.col_u(k, i))).collect())
         .collect();
-    let params: Vec<f64> = (0..d.np)
-        .map(|i| {
-            let c = tr.col_p(i);
-            y[c] * tr.var_scale[c]
-        })
-        .collect();
+    let params: Vec<f64> = (0..d.np).map(|i| value(tr.col_p(i))).collect();
 
     // Costates (Benson et al. 2006, Garg et al. 2010): with L = J + Λᵀ C on
     // the unscaled defects, λ(τ_k) = −(Λ_k / w_k + Λ_F) per segment and
