@@ -69,6 +69,8 @@ pub struct AuditRow {
     pub confirmation: Option<String>,
     /// SQP iterations of the solution used.
     pub iterations: usize,
+    /// The mesh stages of the solve (see [`crate::refine`]).
+    pub mesh_stages: Vec<crate::refine::Stage>,
 }
 
 /// Meshes tried in order: the problem's own, then 2× and 4× the nodes.
@@ -150,6 +152,7 @@ pub fn audit(p: &Problem) -> (AuditRow, Report) {
         percent: 100.0 * (ratio - 1.0).abs(),
         confirmation,
         iterations: r.plan.solution.iterations,
+        mesh_stages: r.stages.clone(),
     };
     (row, r)
 }

@@ -62,6 +62,10 @@ pub enum Command {
         /// Mesh segments (overrides the file).
         #[arg(long)]
         segments: Option<usize>,
+        /// Solve on the given mesh only: no adaptation when propagation
+        /// does not verify (as `transcription.refine: false`).
+        #[arg(long)]
+        no_refine: bool,
         /// Output folder (default out/NAME).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -151,11 +155,23 @@ pub fn run(cli: Cli) -> Result<i32, ZpmError> {
             problem,
             nodes,
             segments,
+            no_refine,
             out,
             json,
             quiet,
             verbose,
-        } => cmd_solve(&problem, nodes, segments, out, json, quiet, verbose),
+        } => cmd_solve(
+            &problem,
+            MeshArgs {
+                nodes,
+                segments,
+                no_refine,
+            },
+            out,
+            json,
+            quiet,
+            verbose,
+        ),
         Command::Bounds { problem, json } => cmd_bounds(&problem, json).map(|_| 0),
         Command::Check { problems, json } => cmd_check(&problems, json),
         Command::Converge {
@@ -333,18 +349,26 @@ fn cmd_bench(
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn cmd_solve(
-    path: &std::path::Path,
+/// The mesh options of `solve`.
+struct MeshArgs {
     nodes: Option<usize>,
     segments: Option<usize>,
+    no_refine: bool,
+}
+
+fn cmd_solve(
+    path: &std::path::Path,
+    m: MeshArgs,
     out: Option<PathBuf>,
     json: bool,
     quiet: bool,
     verbose: bool,
 ) -> Result<i32, ZpmError> {
-    let p = Problem::load(path)?;
-    let mesh = mesh_override(&p, nodes, segments)?;
+    let mut p = Problem::load(path)?;
+    let mesh = mesh_override(&p, m.nodes, m.segments)?;
+    if m.no_refine {
+        p.refine = false;
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&p.name));
     let report = crate::trajectory::run(p, mesh, verbose);
     let written = if report.outcome == crate::trajectory::Outcome::SubproblemInfeasible {

@@ -22,6 +22,7 @@ pub mod plan;
 pub mod plots;
 pub mod problem;
 pub mod propagate;
+pub mod refine;
 pub mod reproduce;
 pub mod table2;
 pub mod trajectory;

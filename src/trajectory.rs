@@ -78,8 +78,10 @@ pub struct Report {
     pub outcome: Outcome,
     /// Analytic bounds.
     pub bounds: Bounds,
-    /// Wall time of the SQP (s).
+    /// Wall time of the SQP (s), all mesh stages.
     pub time_s: f64,
+    /// The mesh stages that led here (empty for a single fixed-mesh solve).
+    pub stages: Vec<crate::refine::Stage>,
 }
 
 fn v3(x: &[f64]) -> [f64; 3] {
@@ -117,26 +119,32 @@ pub fn sample(plan: &Plan, duration_s: f64, count: usize) -> Dense {
     d
 }
 
-/// Solve `p` (optionally on another mesh), sample, verify.
+/// Solve `p` (optionally starting on another mesh), sample, verify; adapt
+/// the mesh when the problem allows it (see [`crate::refine`]).
 pub fn run(p: Problem, nodes_per_segment: Option<Vec<usize>>, verbose: bool) -> Report {
-    run_with_guess(
-        p,
-        nodes_per_segment,
-        plan::GuessKind::SmoothEigenAxis,
-        verbose,
-    )
+    crate::refine::run(p, nodes_per_segment, verbose)
 }
 
-/// [`run`] from a chosen initial guess.
+/// One solve on one mesh from a chosen initial guess.
 pub fn run_with_guess(
     p: Problem,
     nodes_per_segment: Option<Vec<usize>>,
     kind: plan::GuessKind,
     verbose: bool,
 ) -> Report {
-    let settings = plan::settings(&p, verbose);
     let units = plan::Units::of(&p);
     let guess = plan::guess(&p, &units, kind);
+    run_from(p, nodes_per_segment, guess, verbose)
+}
+
+/// One solve on one mesh from `guess` (nondimensional).
+pub fn run_from(
+    p: Problem,
+    nodes_per_segment: Option<Vec<usize>>,
+    guess: zpm_solver::Guess,
+    verbose: bool,
+) -> Report {
+    let settings = plan::settings(&p, verbose);
     let plan = Plan::solve(&p, nodes_per_segment, Some(guess), &settings);
     let dense = sample(&plan, p.maneuver.duration_s, DENSE_POINTS);
     let verification = verify::verify(&plan, &dense.t_s, &dense.h_norm_nms);
@@ -156,6 +164,7 @@ pub fn run_with_guess(
         outcome,
         bounds,
         time_s,
+        stages: Vec::new(),
     }
 }
 
@@ -214,6 +223,7 @@ impl Report {
             },
             "tolerance": self.problem.solver.tolerance,
             "nodes_per_segment": self.plan.zocp.mesh.nodes,
+            "mesh_stages": self.stages,
             "timing_s": {
                 "derivatives": s.timing.derivatives,
                 "hessian": s.timing.hessian,
@@ -362,7 +372,7 @@ impl Report {
             if self.outcome == Outcome::NotVerified {
                 t += &format!(
                     "  hint                the collocated path is not accurate enough for open-loop \
-                     propagation; refine the mesh, e.g. --nodes {} (`zpm check` refines by itself)\n",
+                     propagation; try more nodes, e.g. --nodes {} (`zpm check` does so by itself)\n",
                     (4 * self.plan.zocp.mesh.total_nodes()).min(crate::problem::NODES_RANGE.1)
                 );
             }
@@ -381,6 +391,21 @@ impl Report {
             "  mesh                {:?} LG nodes per segment\n",
             self.plan.zocp.mesh.nodes
         );
+        if self.stages.len() > 1 {
+            for (i, st) in self.stages.iter().enumerate() {
+                t += &format!(
+                    "  mesh stage {}        {} × {} nodes{}: {}, {} iterations, final MRP error {:.2e}, {:.2} s\n",
+                    i + 1,
+                    st.nodes_per_segment.len(),
+                    st.nodes_per_segment.iter().max().copied().unwrap_or(0),
+                    if st.warm_start { " (warm)" } else { "" },
+                    st.status,
+                    st.iterations,
+                    st.final_attitude_error,
+                    st.time_s
+                );
+            }
+        }
         t
     }
 }

@@ -1,6 +1,6 @@
-//! The committed `results/` must match what the code computes now.
-//! The fast check re-solves Fig. 4 (about a second); the full audit is
-//! behind `--ignored` (minutes: `cargo test --release -- --ignored`).
+//! The committed `results/` must match what the code computes now: Fig. 4
+//! (about a second) and the full audit of every problem file (about half a
+//! minute), each solve re-run and compared with the committed numbers.
 
 use std::path::PathBuf;
 
@@ -44,7 +44,6 @@ fn fig4_is_current() {
 }
 
 #[test]
-#[ignore]
 fn audit_is_current() {
     let c = committed("audit.json");
     let rows = c.as_array().unwrap();

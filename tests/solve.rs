@@ -87,6 +87,61 @@ fn yaw90_peak_is_n_times_inertia_difference() {
     std::fs::remove_dir_all(&out_dir).unwrap();
 }
 
+/// Gravity gradient: the file's 8 × 5 mesh converges but its control, flown
+/// open loop, misses the target (the LVLH hold is unstable); `solve` keeps
+/// the 40 nodes on fewer, longer segments until propagation verifies, and
+/// reports every stage. With `--no-refine` the same solve is not verified
+/// and exits 1.
+#[test]
+fn yaw90_gg_adapts_the_mesh_until_propagation_verifies() {
+    let out_dir = tmp("yaw90gg");
+    let dir = out_dir.to_str().unwrap();
+    let out = zpm(&["solve", "problems/yaw90_gg.json", "--json", "--out", dir]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["status"], "converged");
+    let v = &s["verification"];
+    assert!(v["final_attitude_error"].as_f64().unwrap() < 1e-3);
+    assert!(v["final_rate_error_rad_s"].as_f64().unwrap() < 1e-5);
+    let mesh: Vec<u64> = s["solver"]["nodes_per_segment"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_u64().unwrap())
+        .collect();
+    assert_eq!(mesh.iter().sum::<u64>(), 40, "{mesh:?}");
+    let stages = s["solver"]["mesh_stages"].as_array().unwrap();
+    assert!(stages.len() >= 2, "{stages:?}");
+    assert_eq!(stages[0]["status"], "not-verified");
+    assert_eq!(stages[0]["nodes_per_segment"].as_array().unwrap().len(), 8);
+    assert_eq!(stages.last().unwrap()["status"], "converged");
+    assert!(stages[1..].iter().all(|st| st["warm_start"] == true));
+    // Each later stage has fewer segments and a smaller final error.
+    for w in stages.windows(2) {
+        let e = |st: &serde_json::Value| st["final_attitude_error"].as_f64().unwrap();
+        assert!(e(&w[1]) < e(&w[0]), "{w:?}");
+    }
+
+    let out = zpm(&[
+        "solve",
+        "problems/yaw90_gg.json",
+        "--no-refine",
+        "--json",
+        "--out",
+        dir,
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["status"], "not-verified");
+    assert!(s["verification"]["final_attitude_error"].as_f64().unwrap() > 1e-3);
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}
+
 #[test]
 fn too_small_gyros_find_no_path() {
     // h0 = 400 N·m·s < 2200 / 4.35: no ZPM path can exist.

@@ -110,6 +110,8 @@ pub struct Problem {
     pub constraints: ConstraintsSpec,
     /// LG nodes in each mesh segment (equal-length segments).
     pub nodes_per_segment: Vec<usize>,
+    /// Adapt the mesh until propagation verifies (`transcription.refine`).
+    pub refine: bool,
     /// SQP tolerance and iteration limit.
     pub solver: SolverSpec,
 }
@@ -240,6 +242,7 @@ impl Problem {
             torque_weight_per_nm,
             constraints: spec.constraints.clone(),
             nodes_per_segment,
+            refine: spec.transcription.refine.unwrap_or(true),
             solver: spec.solver.clone(),
             spec,
         })

@@ -287,6 +287,11 @@ pub struct TranscriptionSpec {
     /// Per-segment node counts (overrides the equal split).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nodes_per_segment: Option<Vec<usize>>,
+    /// Adapt the mesh when the solve on this one does not verify (default
+    /// true): `solve` then tries fewer, longer segments at the same total
+    /// node count, each warm-started from the last (see `zpm::refine`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refine: Option<bool>,
 }
 
 /// `solver`.

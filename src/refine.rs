@@ -1,0 +1,183 @@
+//! Mesh adaptation driven by verification.
+//!
+//! Open-loop propagation under gravity gradient amplifies the collocation
+//! error strongly (the LVLH hold of the paper's station is unstable: the
+//! pitch mode grows like `exp(√3 n t)`, ≈ 10⁵ over 6000 s), so a mesh whose
+//! optimum is converged can still miss the target when its control is
+//! flown. Higher polynomial degree per segment is what helps: the optimal
+//! paths have fast transients at both ends, where LG nodes cluster. So when
+//! a solve does not verify, [`run`] keeps the total node count and halves
+//! the number of segments (8 → 4 → 2 → 1 for the paper files), each stage
+//! warm-started from the previous one, until propagation confirms the path.
+//! Every stage is reported; nothing is hidden.
+
+use std::rc::Rc;
+
+use serde::Serialize;
+use zpm_solver::{Guess, Solution};
+
+use crate::plan;
+use crate::problem::{Problem, split_nodes};
+use crate::trajectory::{self, Outcome, Report};
+
+/// One stage of the adaptation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Stage {
+    /// LG nodes per segment.
+    pub nodes_per_segment: Vec<usize>,
+    /// The stage's outcome (`status` vocabulary of the trajectory file).
+    pub status: String,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// Final MRP error of the propagation.
+    pub final_attitude_error: f64,
+    /// Final rate error of the propagation (rad/s).
+    pub final_rate_error_rad_s: f64,
+    /// Peak `|h|` on the dense grid (N·m·s).
+    #[serde(rename = "peak_momentum_Nms")]
+    pub peak_momentum_nms: f64,
+    /// Whether the stage started from the previous stage's solution.
+    pub warm_start: bool,
+    /// SQP wall time (s).
+    pub time_s: f64,
+}
+
+impl Stage {
+    fn of(r: &Report, warm_start: bool) -> Self {
+        let s = &r.plan.solution;
+        Self {
+            nodes_per_segment: r.plan.zocp.mesh.nodes.clone(),
+            status: r.outcome.as_str(s.status),
+            iterations: s.iterations,
+            final_attitude_error: r.verification.final_attitude_error,
+            final_rate_error_rad_s: r.verification.final_rate_error_rad_s,
+            peak_momentum_nms: r.peak_dense_nms(),
+            warm_start,
+            time_s: r.time_s,
+        }
+    }
+}
+
+/// Most LG nodes per segment the ladder goes to: the KKT system is dense
+/// within a segment, so one segment of 40 nodes costs ≈ 0.1–0.2 s per
+/// subproblem and one of 80 nodes ≈ 1 s.
+pub const MAX_SEGMENT_NODES: usize = 40;
+
+/// The meshes tried from `first`: `first` itself, then the same total node
+/// count on ⌈K/2⌉, ⌈K/4⌉, … equal segments, down to one segment or to
+/// [`MAX_SEGMENT_NODES`] per segment.
+pub fn ladder(first: &[usize]) -> Vec<Vec<usize>> {
+    let n: usize = first.iter().sum();
+    let mut out = vec![first.to_vec()];
+    let mut k = first.len();
+    while k > 1 && n.div_ceil(k.div_ceil(2)) <= MAX_SEGMENT_NODES {
+        k = k.div_ceil(2);
+        out.push(split_nodes(n, k));
+    }
+    out
+}
+
+/// The solution as an initial guess for another mesh (its interpolants);
+/// `None` when it is not finite.
+pub fn warm_guess(sol: &Solution) -> Option<Guess> {
+    let finite = sol
+        .states
+        .iter()
+        .chain(&sol.controls)
+        .flatten()
+        .chain(&sol.params)
+        .all(|v| v.is_finite());
+    if !finite {
+        return None;
+    }
+    let a = Rc::new(sol.clone());
+    let b = Rc::clone(&a);
+    Some(Guess {
+        state: Box::new(move |t| a.state_at(t)),
+        control: Box::new(move |t| b.control_at(t)),
+        params: sol.params.clone(),
+    })
+}
+
+/// Solve `p` on `first` (default: the problem's mesh) and, when the
+/// problem allows it (`transcription.refine`) and the path does not
+/// verify, along [`ladder`]. Stops at the first verified path or proven
+/// infeasible subproblem. Returns that stage's report, or, when no stage
+/// verifies, the converged stage with the smallest final attitude error
+/// (else the last); `stages` lists every stage.
+pub fn run(p: Problem, first: Option<Vec<usize>>, verbose: bool) -> Report {
+    let first = first.unwrap_or_else(|| p.nodes_per_segment.clone());
+    let meshes = if p.refine {
+        ladder(&first)
+    } else {
+        vec![first]
+    };
+    let units = plan::Units::of(&p);
+    let mut guess = None;
+    let mut stages = Vec::new();
+    let mut best: Option<Report> = None;
+    let mut total_s = 0.0;
+    for mesh in meshes {
+        let warm = guess.is_some();
+        let g = guess
+            .take()
+            .unwrap_or_else(|| plan::guess(&p, &units, plan::GuessKind::SmoothEigenAxis));
+        let r = trajectory::run_from(p.clone(), Some(mesh), g, verbose);
+        total_s += r.time_s;
+        stages.push(Stage::of(&r, warm));
+        guess = warm_guess(&r.plan.solution);
+        let done = matches!(
+            r.outcome,
+            Outcome::Converged | Outcome::SubproblemInfeasible
+        );
+        let better = match &best {
+            _ if done => true,
+            None => true,
+            Some(b) => rank(&r) <= rank(b),
+        };
+        if better {
+            best = Some(r);
+        }
+        if done {
+            break;
+        }
+    }
+    let Some(mut r) = best else {
+        unreachable!("the ladder has at least one mesh")
+    };
+    r.time_s = total_s;
+    r.stages = stages;
+    r
+}
+
+/// Order of preference among unverified stages: converged before not
+/// converged, then the smaller final attitude error.
+fn rank(r: &Report) -> (u8, f64) {
+    let converged = u8::from(r.outcome != Outcome::NotVerified);
+    let e = r.verification.final_attitude_error;
+    (converged, if e.is_finite() { e } else { f64::INFINITY })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ladder_keeps_the_node_count_and_halves_the_segments() {
+        let l = ladder(&[5; 8]);
+        assert_eq!(l.len(), 4);
+        for (m, k) in l.iter().zip([8, 4, 2, 1]) {
+            assert_eq!(m.len(), k);
+            assert_eq!(m.iter().sum::<usize>(), 40);
+        }
+        assert_eq!(
+            ladder(&[4, 4, 4]),
+            vec![vec![4, 4, 4], vec![6, 6], vec![12]]
+        );
+        assert_eq!(ladder(&[12]), vec![vec![12]]);
+        // 160 nodes stop at 4 segments of 40.
+        let l = ladder(&[5; 32]);
+        assert_eq!(l.last().map(Vec::len), Some(4));
+        assert!(l.iter().all(|m| m.iter().sum::<usize>() == 160));
+    }
+}
