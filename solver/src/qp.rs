@@ -263,6 +263,27 @@ impl QpBackend {
             .unwrap_or_default()
     }
 
+    /// The interior-point tolerance of the next solves.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// Set the interior-point tolerance (gap and feasibility) for the next
+    /// solves; Clarabel takes it as a settings update, which keeps the
+    /// symbolic factorisation.
+    pub fn set_tolerance(&mut self, tolerance: f64) {
+        if tolerance == self.tolerance {
+            return;
+        }
+        self.tolerance = tolerance;
+        let settings = self.settings();
+        if let Some(s) = self.solver.as_mut()
+            && s.update_settings(settings).is_err()
+        {
+            self.solver = None;
+        }
+    }
+
     /// Solve the loaded subproblem.
     pub fn solve(&mut self) -> QpSolution {
         if self.solver.is_none() {
@@ -306,12 +327,6 @@ impl QpBackend {
         };
         s.solve();
         let sol = &s.solution;
-        if std::env::var_os("ZPM_QP_DEBUG").is_some() {
-            eprintln!(
-                "qp: {:?} iters {} info {}",
-                sol.status, sol.iterations, s.info.iterations
-            );
-        }
         let status = match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => QpStatus::Solved,
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {

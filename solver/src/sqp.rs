@@ -40,9 +40,28 @@ pub struct Settings {
     pub autoscale: bool,
     /// Start from least-squares multipliers (else zero).
     pub initial_multipliers: bool,
+    /// While the last KKT residual is above 1e-4, solve subproblems to 0.1 %
+    /// of it (within [0.1·tolerance, 1e-6]) instead of to 0.1·tolerance;
+    /// convergence is only declared on a tightly solved subproblem.
+    pub inexact_subproblems: bool,
     /// Which curvature the subproblem Hessian carries.
     pub hessian: HessianModel,
 }
+
+/// Tight subproblem tolerance relative to the SQP tolerance (0.01 cost
+/// iterations on yaw 180°: Clarabel often stops at "almost solved").
+const QP_TOL_FACTOR: f64 = 0.1;
+
+/// Loosest interior-point tolerance of an inexact subproblem.
+const INEXACT_QP_TOL_MAX: f64 = 1e-6;
+/// Inexact subproblem tolerance relative to the last KKT residual. With
+/// 1e-1 the subproblem error feeds the KKT residual back and the iteration
+/// stalls (measured on the ZPM problems); 1e-2 costs iterations on yaw
+/// 180°; 1e-3 saves interior-point iterations without costing SQP ones.
+const INEXACT_QP_FACTOR: f64 = 1e-3;
+/// Below this KKT residual every subproblem is solved tightly: inexact
+/// multipliers near the solution made Bryson–Denham stall at 1e-6.
+const INEXACT_KKT_MIN: f64 = 1e-4;
 
 /// The curvature in the subproblem Hessian (always convexified per node
 /// block by eigenvalue clipping).
@@ -76,6 +95,7 @@ impl Default for Settings {
             second_order_correction: true,
             autoscale: true,
             initial_multipliers: true,
+            inexact_subproblems: true,
             hessian: HessianModel::default(),
         }
     }
@@ -399,7 +419,7 @@ pub fn solve<D: Derivatives>(
     let mut ev = tr.evaluate(&y, true);
     run.timing.derivatives += clock.elapsed().as_secs_f64();
     let mcon = tr.m_eq + tr.m_ineq;
-    let qp_tol = (0.1 * settings.tolerance).clamp(1e-11, 1e-8);
+    let qp_tol = (QP_TOL_FACTOR * settings.tolerance).clamp(1e-12, 1e-8);
     let mut qp = QpBackend::new(
         tr.n,
         tr.m_eq,
@@ -423,6 +443,8 @@ pub fn solve<D: Derivatives>(
     }
     let mut merit = Merit { rho: 1.0 };
     let mut prox = settings.proximal;
+    // The last iteration's KKT residual (drives the subproblem tolerance).
+    let mut last_kkt = f64::INFINITY;
     // Consecutive restoration steps that reduced the ℓ1 violation by < 0.1 %.
     let mut restoration_stall = 0;
     if settings.verbose {
@@ -448,6 +470,16 @@ pub fn solve<D: Derivatives>(
             HessianModel::Objective => vec![0.0; lambda.len()],
         };
         let q = &ev.gradient;
+        // Inexact subproblems far from the solution: the interior-point
+        // tolerance follows the last KKT residual, down to the final one.
+        if settings.inexact_subproblems {
+            let loose = if last_kkt >= INEXACT_KKT_MIN {
+                (INEXACT_QP_FACTOR * last_kkt).clamp(qp_tol, INEXACT_QP_TOL_MAX)
+            } else {
+                qp_tol
+            };
+            qp.set_tolerance(loose);
+        }
         let mut qp_its = 0;
         let mut retries = 0;
         let (hess, sol) = loop {
@@ -558,27 +590,26 @@ pub fn solve<D: Derivatives>(
         if sol.status != QpStatus::Solved {
             return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
         }
-        let d = sol.d;
-        let z = sol.z;
-
-        // KKT residuals at y with the subproblem's multipliers.
-        let sd = (inf_norm(&z).max(100.0)) / 100.0;
-        let stat = inf_norm(&qp.lagrangian_gradient(&ev.gradient, &z)) / sd;
-        let mut comp: f64 = 0.0;
-        for r in qp.ineq_rows() {
-            comp = comp.max((z[r] * qp.b[r]).abs());
+        let (mut d, mut z) = (sol.d, sol.z);
+        let mut kkt = kkt_residuals(&qp, &ev.gradient, &z, viol_inf);
+        // An inexactly solved subproblem that looks converged is solved
+        // again tightly before convergence is declared.
+        let mut tight = qp.tolerance() <= qp_tol;
+        if !tight && kkt.max() <= 10.0 * settings.tolerance {
+            qp.set_tolerance(qp_tol);
+            let again = qp.solve();
+            qp_its += again.iterations;
+            run.qp_iterations += u64::from(again.iterations);
+            if again.status == QpStatus::Solved {
+                (d, z) = (again.d, again.z);
+                kkt = kkt_residuals(&qp, &ev.gradient, &z, viol_inf);
+                tight = true;
+            }
         }
-        for blk in qp.cone_blocks() {
-            let s: f64 = blk.clone().map(|r| z[r] * qp.b[r]).sum();
-            comp = comp.max(s.abs());
-        }
-        run.residuals = Residuals {
-            feasibility: viol_inf,
-            stationarity: stat,
-            complementarity: comp / sd,
-        };
+        run.residuals = kkt;
         let step_norm = inf_norm(&d);
-        if run.residuals.max() <= settings.tolerance {
+        last_kkt = run.residuals.max();
+        if tight && run.residuals.max() <= settings.tolerance {
             let entry = IterationLog {
                 iteration: iter,
                 objective: ev.objective,
@@ -684,7 +715,11 @@ pub fn solve<D: Derivatives>(
         // cut asks for more proximal weight, a full step for less.
         // Asymmetric, so that it settles instead of alternating between
         // long and cut steps.
-        prox = if alpha < 0.5 {
+        // A cut step whose predicted merit change is at the subproblem's
+        // accuracy is noise, not evidence that the model is too optimistic:
+        // more damping would only inflate the KKT residual (it is ‖(H + prox)d‖).
+        let noise_step = dphi.abs() <= 10.0 * qp_tol * phi0.abs().max(1.0);
+        prox = if alpha < 0.5 && !noise_step {
             (prox * settings.damping_increase).clamp(1e-6, 1e3)
         } else {
             (prox / settings.damping_decrease).max(settings.proximal)
@@ -693,6 +728,26 @@ pub fn solve<D: Derivatives>(
     let iters = settings.max_iterations;
     let objective = ev.objective;
     run.finish(Status::IterationLimit, iters, y, lambda, objective)
+}
+
+/// Scaled KKT residuals at the current point with the subproblem's
+/// multipliers `z`.
+fn kkt_residuals(qp: &QpBackend, gradient: &[f64], z: &[f64], feasibility: f64) -> Residuals {
+    let sd = (inf_norm(z).max(100.0)) / 100.0;
+    let stat = inf_norm(&qp.lagrangian_gradient(gradient, z)) / sd;
+    let mut comp: f64 = 0.0;
+    for r in qp.ineq_rows() {
+        comp = comp.max((z[r] * qp.b[r]).abs());
+    }
+    for blk in qp.cone_blocks() {
+        let s: f64 = blk.clone().map(|r| z[r] * qp.b[r]).sum();
+        comp = comp.max(s.abs());
+    }
+    Residuals {
+        feasibility,
+        stationarity: stat,
+        complementarity: comp / sd,
+    }
 }
 
 fn print_log(e: &IterationLog) {
