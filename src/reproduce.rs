@@ -23,6 +23,9 @@ pub const PAPER_FIG5: (f64, f64) = (2094.5, 481.5);
 /// Node counts of the mesh-convergence study (five per segment).
 pub const STUDY_NODES: [usize; 5] = [20, 30, 40, 60, 80];
 
+/// Node counts of the every-problem convergence check (five per segment).
+pub const CHECK_NODES: [usize; 3] = [20, 40, 80];
+
 /// One solve in a study.
 #[derive(Debug, Clone, Serialize)]
 pub struct StudyRow {
@@ -102,6 +105,45 @@ pub fn guess_study(p: &Problem, nodes: &[usize]) -> Vec<StudyRow> {
         }
     }
     rows
+}
+
+/// Final MRP errors below this are the propagation's accuracy, not the mesh's.
+const PROPAGATION_FLOOR: f64 = 1e-9;
+
+/// Does the final attitude error fall as N grows, problem by problem?
+fn falls_with_n(rows: &[StudyRow]) -> String {
+    let mut names: Vec<&str> = rows.iter().map(|r| r.problem.as_str()).collect();
+    names.dedup();
+    let mut falls = Vec::new();
+    let mut other = Vec::new();
+    for n in &names {
+        let e: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.problem == *n)
+            .map(|r| r.final_attitude_error)
+            .collect();
+        // Below 1e-9 the error is at the propagation's own accuracy
+        // (rtol 1e-10) and no longer measures the mesh.
+        if e.windows(2)
+            .all(|w| w[1] < w[0] || w[0].max(w[1]) < PROPAGATION_FLOOR)
+        {
+            falls.push(*n);
+        } else {
+            other.push(*n);
+        }
+    }
+    let mut s = format!(
+        "The final MRP error of the propagated control falls with every step in N (or stays \
+         below {PROPAGATION_FLOOR:.0e}, the propagation's own accuracy) for {} of {} problems",
+        falls.len(),
+        names.len()
+    );
+    if !other.is_empty() {
+        let _ = write!(s, "; it does not for {}", other.join(", "));
+    }
+    s += ". Rows marked iteration-limit are the SQP's last iterate, not an optimum; \
+          `zpm solve` adapts the mesh instead (section 3).\n";
+    s
 }
 
 /// Text table of a study.
@@ -209,11 +251,14 @@ pub fn reproduce(
 
     let by_name = |n: &str| loaded.iter().find(|p| p.name == n);
     let mut convergence_rows = Vec::new();
-    for name in ["yaw90", "yaw90_gg"] {
-        if let Some(p) = by_name(name) {
-            convergence_rows.extend(convergence(p, &STUDY_NODES));
-            log(&format!("{name}: mesh study done"));
-        }
+    for p in &loaded {
+        let nodes: &[usize] = if matches!(p.name.as_str(), "yaw90" | "yaw90_gg") {
+            &STUDY_NODES
+        } else {
+            &CHECK_NODES
+        };
+        convergence_rows.extend(convergence(p, nodes));
+        log(&format!("{}: mesh study done", p.name));
     }
     json_file(&out.join("convergence.json"), &convergence_rows)?;
     written.push(out.join("convergence.json"));
@@ -363,7 +408,9 @@ fn report_markdown(r: &Results) -> String {
     }
     s += "### Gravity-gradient study (yaw90_gg: guesses × meshes)\n\n";
     s += &study_table(&r.gg_study);
-    s += "\n### Mesh convergence (five nodes per segment)\n\n";
+    s += "\n### Mesh convergence (five nodes per segment, fixed meshes, no adaptation)\n\n";
+    s += &falls_with_n(&r.convergence);
+    s += "\n";
     s += &study_table(&r.convergence);
     s += "\n## 3. Audit of the bounds against verified optima\n\n";
     s += &audit_markdown(&r.audit).replace(
@@ -385,4 +432,43 @@ fn report_markdown(r: &Results) -> String {
         count(audit::Verdict::Undecided)
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(problem: &str, nodes: usize, e: f64) -> StudyRow {
+        StudyRow {
+            problem: problem.into(),
+            guess: GuessKind::SmoothEigenAxis,
+            nodes,
+            segments: nodes / 5,
+            status: "converged".into(),
+            objective: 0.0,
+            peak_nms: 0.0,
+            peak_nodes_nms: 0.0,
+            propagated_peak_nms: 0.0,
+            final_attitude_error: e,
+            final_rate_error_rad_s: 0.0,
+            iterations: 1,
+        }
+    }
+
+    #[test]
+    fn falling_errors_are_counted_per_problem() {
+        let rows = vec![
+            row("a", 20, 1e-3),
+            row("a", 40, 1e-5),
+            row("b", 20, 1e-7),
+            row("b", 40, 1e-10),
+            row("b", 80, 2e-10),
+            row("c", 20, 1e-4),
+            row("c", 40, 1e-3),
+        ];
+        let s = falls_with_n(&rows);
+        assert!(s.contains("for 2 of 3 problems; it does not for c."), "{s}");
+        let s = falls_with_n(&rows[..5]);
+        assert!(s.contains("for 2 of 2 problems."), "{s}");
+    }
 }

@@ -7,7 +7,7 @@
 //! `NZ = nx + nu + np` and `NE = 2 nx + np`.
 
 use nalgebra::Const;
-use num_dual::{Dual2SVec64, DualNum, DualSVec64};
+use num_dual::{Dual2SVec64, DualNum, DualSVec64, HyperDual64};
 
 use crate::problem::{Derivatives, Dims};
 
@@ -130,6 +130,48 @@ impl<F: OcpFunctions, const NZ: usize, const NE: usize> Derivatives for AutoDiff
         weighted_hessian(&vals, weights, hess);
     }
 
+    /// Few entries (the objective-curvature model's control diagonal, say)
+    /// are cheaper one hyper-dual evaluation each (≈ 4 real evaluations)
+    /// than one evaluation on second-order duals over all `NZ` variables
+    /// (≈ 1 + NZ + NZ² real evaluations).
+    fn node_hessian_groups(
+        &self,
+        t: f64,
+        z: &[f64],
+        weights: &[f64],
+        groups: &[Vec<usize>],
+        hess: &mut [f64],
+    ) {
+        let entries: usize = groups.iter().map(|g| g.len() * (g.len() + 1) / 2).sum();
+        if 4 * entries >= 1 + NZ + NZ * NZ {
+            return self.node_hessian(t, z, weights, hess);
+        }
+        hess.iter_mut().for_each(|h| *h = 0.0);
+        let mut zh: Vec<HyperDual64> = z.iter().map(|&v| HyperDual64::from_re(v)).collect();
+        let mut vals = vec![HyperDual64::from_re(0.0); self.dims.node_outputs()];
+        for g in groups {
+            for (a, &i) in g.iter().enumerate() {
+                for &j in &g[a..] {
+                    zh[i].eps1 = 1.0;
+                    zh[j].eps2 = 1.0;
+                    vals.iter_mut().for_each(|v| *v = HyperDual64::from_re(0.0));
+                    let (x, u, p) = self.split(&zh);
+                    self.functions.node(t, x, u, p, &mut vals);
+                    let h: f64 = vals
+                        .iter()
+                        .zip(weights)
+                        .filter(|(_, w)| **w != 0.0)
+                        .map(|(v, w)| w * v.eps1eps2)
+                        .sum();
+                    hess[i * NZ + j] = h;
+                    hess[j * NZ + i] = h;
+                    zh[i].eps1 = 0.0;
+                    zh[j].eps2 = 0.0;
+                }
+            }
+        }
+    }
+
     fn endpoint(&self, ze: &[f64], out: &mut [f64]) {
         out.iter_mut().for_each(|v| *v = 0.0);
         let (x0, xf, p) = self.split_e(ze);
@@ -150,5 +192,51 @@ impl<F: OcpFunctions, const NZ: usize, const NE: usize> Derivatives for AutoDiff
         let (x0, xf, p) = self.split_e(&zd);
         self.functions.endpoint(x0, xf, p, &mut vals);
         weighted_hessian(&vals, weights, hess);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `f = (x1 u, sin x0), L = u² x0, g = x0 x1`: nx = 2, nu = 1, np = 0.
+    struct Toy;
+
+    impl OcpFunctions for Toy {
+        fn dims(&self) -> Dims {
+            Dims {
+                nx: 2,
+                nu: 1,
+                np: 0,
+                ng: 1,
+                ne: 0,
+            }
+        }
+        fn node<T: Scalar>(&self, _t: f64, x: &[T], u: &[T], _p: &[T], out: &mut [T]) {
+            out[0] = x[1] * u[0];
+            out[1] = x[0].sin();
+            out[2] = u[0] * u[0] * x[0];
+            out[3] = x[0] * x[1];
+        }
+    }
+
+    #[test]
+    fn group_hessian_matches_the_full_one_on_the_groups() {
+        let ad = AutoDiff::<_, 3, 4>::new(Toy);
+        let z = [0.3, -1.2, 0.7];
+        let w = [0.5, -2.0, 1.5, 0.25];
+        let mut full = vec![0.0; 9];
+        ad.node_hessian(0.0, &z, &w, &mut full);
+        for groups in [vec![vec![2]], vec![vec![0, 2], vec![1]]] {
+            let mut part = vec![f64::NAN; 9];
+            ad.node_hessian_groups(0.0, &z, &w, &groups, &mut part);
+            for g in &groups {
+                for &i in g {
+                    for &j in g {
+                        assert!((part[i * 3 + j] - full[i * 3 + j]).abs() < 1e-14);
+                    }
+                }
+            }
+        }
     }
 }

@@ -67,6 +67,20 @@ pub trait Derivatives {
     fn node_jacobian(&self, t: f64, z: &[f64], out: &mut [f64], jac: &mut [f64]);
     /// Hessian of `weightsᵀ F(t, z)` (`nz × nz`).
     fn node_hessian(&self, t: f64, z: &[f64], weights: &[f64], hess: &mut [f64]);
+    /// The entries `(i, j)` of the same Hessian with `i`, `j` in one of
+    /// `groups` (index sets of `z`); the other entries are unspecified.
+    /// The transcription reads only these. Default: [`Self::node_hessian`].
+    fn node_hessian_groups(
+        &self,
+        t: f64,
+        z: &[f64],
+        weights: &[f64],
+        groups: &[Vec<usize>],
+        hess: &mut [f64],
+    ) {
+        let _ = groups;
+        self.node_hessian(t, z, weights, hess);
+    }
     /// `E(ze) = [Φ; e]`, `ze = (x0, xf, p)`.
     fn endpoint(&self, ze: &[f64], out: &mut [f64]);
     /// `E(ze)` and its Jacobian.

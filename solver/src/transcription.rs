@@ -645,9 +645,13 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                 for j in 0..d.ng {
                     w[nx + 1 + j] = self.path_scale[j] * lambda[self.m_eq + k * d.ng + j];
                 }
-                self.ocp
-                    .functions
-                    .node_hessian(t, &z[..nz], &w[..no], &mut h[..nz * nz]);
+                self.ocp.functions.node_hessian_groups(
+                    t,
+                    &z[..nz],
+                    &w[..no],
+                    &self.node_hess_groups,
+                    &mut h[..nz * nz],
+                );
                 let cols = self.z_cols(s, k);
                 push_block(
                     &mut vals,
