@@ -123,7 +123,8 @@ pub fn audit(p: &Problem) -> (AuditRow, Report) {
     let confirmation = (verdict == Verdict::NotSufficient).then(|| {
         let mut q = p.clone();
         q.cmg.h0_nms = Some(bound);
-        let c = trajectory::run(q, Some(r.plan.zocp.mesh.nodes.clone()), false);
+        // As a user would run it: from the problem's own mesh, adapting it.
+        let c = trajectory::run(q, None, false);
         match c.outcome {
             Outcome::Converged => format!(
                 "a path was found at h0 = bound (peak {:.2} N·m·s): the verdict is contradicted",
