@@ -50,8 +50,20 @@ fn audit_is_current() {
     for r in rows {
         let name = r["problem"].as_str().unwrap();
         let p = Problem::load(&root().join(format!("problems/{name}.json"))).unwrap();
-        let (row, _) = zpm::audit::audit(&p);
+        let (row, report) = zpm::audit::audit(&p);
         assert_eq!(r["status"], row.status.as_str(), "{name}: stale status");
+        // Issue #4's bar: every problem converges and verifies at its file's
+        // node count (the mesh adaptation keeps the count, only the
+        // segmentation changes).
+        assert_eq!(row.status, "converged", "{name}: not verified");
+        assert_eq!(
+            row.nodes_per_segment.iter().sum::<usize>(),
+            p.total_nodes(),
+            "{name}: verified only on more nodes"
+        );
+        let v = &report.verification;
+        assert!(v.final_attitude_error < 1e-3, "{name}: {v:?}");
+        assert!(v.final_rate_error_rad_s < 1e-5, "{name}: {v:?}");
         let peak = r["peak_Nms"].as_f64().unwrap();
         assert!(
             close(peak, row.peak_nms),
