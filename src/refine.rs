@@ -130,12 +130,7 @@ pub fn run(p: Problem, first: Option<Vec<usize>>, verbose: bool) -> Report {
             r.outcome,
             Outcome::Converged | Outcome::SubproblemInfeasible
         );
-        let better = match &best {
-            _ if done => true,
-            None => true,
-            Some(b) => rank(&r) <= rank(b),
-        };
-        if better {
+        if done || best.as_ref().is_none_or(|b| rank(&r) <= rank(b)) {
             best = Some(r);
         }
         if done {
