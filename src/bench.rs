@@ -1,9 +1,10 @@
 //! `zpm bench`: solve time and SQP iterations against the mesh, the share
 //! of time in derivatives, Hessians, assembly, subproblems and line search,
-//! and Clarabel's two KKT factorisations side by side, all in one run.
+//! and, side by side in one run, Clarabel's two KKT factorisations and the
+//! two second-order corrections.
 
 use serde::Serialize;
-use zpm_solver::KktSolver;
+use zpm_solver::{KktSolver, SecondOrderCorrection};
 
 use crate::plan::{self, Plan};
 use crate::problem::Problem;
@@ -17,6 +18,9 @@ pub struct BenchRow {
     pub segments: usize,
     /// KKT factorisation.
     pub kkt: String,
+    /// Second-order correction: `lsq` (least squares, then the corrected
+    /// subproblem) or `sub` (the corrected subproblem only).
+    pub soc: String,
     /// NLP variables.
     pub variables: usize,
     /// Jacobian triplets.
@@ -57,11 +61,13 @@ pub fn measure(
     nodes: usize,
     segments: usize,
     kkt: KktSolver,
+    soc: SecondOrderCorrection,
     repeats: usize,
 ) -> BenchRow {
     let mesh = crate::problem::split_nodes(nodes, segments);
     let mut settings = plan::settings(p, false);
     settings.kkt_solver = kkt;
+    settings.second_order_correction = soc;
     let mut best: Option<Plan> = None;
     for _ in 0..repeats.max(1) {
         let plan = Plan::solve(p, Some(mesh.clone()), None, &settings);
@@ -86,6 +92,7 @@ pub fn measure(
             KktSolver::Qdldl => "qdldl".into(),
             KktSolver::Faer => "faer".into(),
         },
+        soc: soc_name(soc).into(),
         variables: n_vars,
         jacobian_nonzeros: s.jacobian_nonzeros,
         status: s.status.as_str().into(),
@@ -104,13 +111,23 @@ pub fn measure(
     }
 }
 
+/// Short name of a second-order correction in the table.
+pub fn soc_name(soc: SecondOrderCorrection) -> &'static str {
+    match soc {
+        SecondOrderCorrection::LeastSquares => "lsq",
+        SecondOrderCorrection::Subproblem => "sub",
+        SecondOrderCorrection::Off => "off",
+    }
+}
+
 /// Text table of rows.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut s = format!(
-        "{:>5} {:>4} {:>6} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>12}\n",
+        "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>12}\n",
         "N",
         "K",
         "kkt",
+        "soc",
         "vars",
         "jac nnz",
         "status",
@@ -127,10 +144,11 @@ pub fn table(rows: &[BenchRow]) -> String {
     );
     for r in rows {
         s += &format!(
-            "{:>5} {:>4} {:>6} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>12.3}\n",
+            "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>12.3}\n",
             r.nodes,
             r.segments,
             r.kkt,
+            r.soc,
             r.variables,
             r.jacobian_nonzeros,
             r.status,

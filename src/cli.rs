@@ -91,6 +91,10 @@ pub enum Command {
         /// KKT factorisations to compare.
         #[arg(long, value_parser = ["qdldl", "faer", "both"], default_value = "qdldl")]
         kkt: String,
+        /// Second-order corrections to compare: least squares first (the
+        /// default), the corrected subproblem only, or both.
+        #[arg(long, value_parser = ["least-squares", "subproblem", "both"], default_value = "least-squares")]
+        soc: String,
         /// Repeats per case (the fastest is kept).
         #[arg(long, default_value_t = 3)]
         repeats: usize,
@@ -190,10 +194,11 @@ pub fn run(cli: Cli) -> Result<i32, ZpmError> {
             problem,
             cases,
             kkt,
+            soc,
             repeats,
             max_iterations,
             json,
-        } => cmd_bench(&problem, &cases, &kkt, repeats, max_iterations, json).map(|_| 0),
+        } => cmd_bench(&problem, &cases, &kkt, &soc, repeats, max_iterations, json).map(|_| 0),
         Command::Envelope {
             array,
             count,
@@ -289,6 +294,7 @@ fn cmd_bench(
     path: &std::path::Path,
     cases: &[String],
     kkt: &str,
+    soc: &str,
     repeats: usize,
     max_iterations: Option<usize>,
     json: bool,
@@ -327,14 +333,22 @@ fn cmd_bench(
         "both" => vec![zpm_solver::KktSolver::Qdldl, zpm_solver::KktSolver::Faer],
         _ => vec![zpm_solver::KktSolver::Qdldl],
     };
+    use zpm_solver::SecondOrderCorrection as Soc;
+    let socs: Vec<Soc> = match soc {
+        "subproblem" => vec![Soc::Subproblem],
+        "both" => vec![Soc::LeastSquares, Soc::Subproblem],
+        _ => vec![Soc::LeastSquares],
+    };
     let mut rows = Vec::new();
     for (n, k) in list {
         for &solver in &kkts {
-            let row = crate::bench::measure(&p, n, k, solver, repeats);
-            if !json {
-                eprint!("{}", crate::bench::table(std::slice::from_ref(&row)));
+            for &correction in &socs {
+                let row = crate::bench::measure(&p, n, k, solver, correction, repeats);
+                if !json {
+                    eprint!("{}", crate::bench::table(std::slice::from_ref(&row)));
+                }
+                rows.push(row);
             }
-            rows.push(row);
         }
     }
     if json {

@@ -8,7 +8,8 @@
 //!   and [`autodiff`] (exact derivatives from one scalar-generic function);
 //! - the transcription: [`lg`] (points, weights, differentiation matrix)
 //!   and [`transcription`] (the sparse NLP on a multi-segment mesh);
-//! - the algorithm: [`sqp`] (merit, line search, termination, status);
+//! - the algorithm: [`sqp`] (merit, line search, termination, status) and
+//!   [`correction`] (least-squares second-order corrections);
 //! - the subproblem backend: [`qp`] (Clarabel with data updates).
 //!
 //! [`solution::solve`] runs all of it and returns states, controls,
@@ -19,6 +20,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod autodiff;
+pub mod correction;
 pub mod lg;
 pub mod multipliers;
 pub mod problem;
@@ -32,5 +34,7 @@ pub use autodiff::{AutoDiff, OcpFunctions, Scalar};
 pub use problem::{Affine, Bounds, Derivatives, Dims, Guess, Ocp, Scaling, SecondOrderCone};
 pub use qp::KktSolver;
 pub use solution::{Solution, solve};
-pub use sqp::{HessianModel, IterationLog, Residuals, Settings, Status, Timing};
+pub use sqp::{
+    HessianModel, IterationLog, Residuals, SecondOrderCorrection, Settings, Status, Timing,
+};
 pub use transcription::Mesh;

@@ -188,6 +188,11 @@ impl QpBackend {
         self.m_eq..self.m_eq + self.m_ineq + self.bound_rows.len()
     }
 
+    /// The variable of bound row `k` (counted from the first bound row).
+    pub fn bound_variable(&self, k: usize) -> usize {
+        self.bound_rows[k].0
+    }
+
     /// SOC row blocks.
     pub fn cone_blocks(&self) -> Vec<std::ops::Range<usize>> {
         let mut r = self.m_eq + self.m_ineq + self.bound_rows.len();

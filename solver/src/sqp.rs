@@ -1,9 +1,11 @@
 //! The SQP loop: convexified exact-Hessian subproblems with exact cones,
-//! an ℓ1 exact-penalty merit function with backtracking and a second-order
-//! correction, and termination on scaled KKT residuals.
+//! an ℓ1 exact-penalty merit function with backtracking and second-order
+//! corrections (least squares first, then by subproblem), and termination
+//! on scaled KKT residuals.
 
 use std::time::Instant;
 
+use crate::correction::{Step, least_squares_correction};
 use crate::multipliers::least_squares_multipliers;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
@@ -34,8 +36,8 @@ pub struct Settings {
     pub damping_increase: f64,
     /// Divisor of the proximal weight after a long step.
     pub damping_decrease: f64,
-    /// Try a second-order correction when the full step is rejected.
-    pub second_order_correction: bool,
+    /// The second-order correction tried when the full step is rejected.
+    pub second_order_correction: SecondOrderCorrection,
     /// Choose objective and row scales from the initial guess's derivatives.
     pub autoscale: bool,
     /// Start from least-squares multipliers (else zero).
@@ -92,13 +94,28 @@ impl Default for Settings {
             // ×10/÷10 on yaw 90° with 1 and 8 segments, roll 90°, yaw 180°).
             damping_increase: 3.0,
             damping_decrease: 1.5,
-            second_order_correction: true,
+            second_order_correction: SecondOrderCorrection::default(),
             autoscale: true,
             initial_multipliers: true,
             inexact_subproblems: true,
             hessian: HessianModel::default(),
         }
     }
+}
+
+/// The second-order correction of a rejected full step (the Maratos
+/// effect): the constraints re-linearised at `y + d` with the Jacobian at `y`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SecondOrderCorrection {
+    /// The least-squares correction over the subproblem's active rows (one
+    /// sparse factorisation, [`crate::correction`]); if the merit function
+    /// rejects it too, the corrected subproblem.
+    #[default]
+    LeastSquares,
+    /// The corrected subproblem only (an interior-point solve).
+    Subproblem,
+    /// None.
+    Off,
 }
 
 /// How an SQP run ended: numerical outcomes are statuses, never errors.
@@ -661,8 +678,28 @@ pub fn solve<D: Derivatives>(
                 accepted = Some((trial.clone(), alpha));
                 break;
             }
-            if alpha == 1.0 && settings.second_order_correction && phi.is_finite() {
-                // Second-order correction: re-linearise at y + d, keep J at y.
+            let soc = settings.second_order_correction;
+            if alpha == 1.0 && soc == SecondOrderCorrection::LeastSquares && phi.is_finite() {
+                let step = Step {
+                    y: &y,
+                    d: &d,
+                    z: &z,
+                    jacobian: &ev.jacobian,
+                    hessian: &hess,
+                };
+                if let Some(delta) = least_squares_correction(tr, &qp, &step, &te.constraints) {
+                    let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
+                    let ce = tr.evaluate(&yc, false);
+                    let (cv, _) = Merit::violation(tr, &ce.constraints, &yc);
+                    let phic = merit.value(ce.objective, cv);
+                    if phic.is_finite() && phic <= phi0 + settings.armijo * dphi.min(0.0) + noise {
+                        accepted = Some((yc, 1.0));
+                        break;
+                    }
+                }
+            }
+            if alpha == 1.0 && soc != SecondOrderCorrection::Off && phi.is_finite() {
+                // The corrected subproblem: re-linearise at y + d, keep J at y.
                 let ad = qp.a_times(&d);
                 let corrected: Vec<f64> = (0..mcon).map(|r| te.constraints[r] - ad[r]).collect();
                 qp.set_rhs(&corrected, &y, &tr.lower, &tr.upper);
