@@ -11,7 +11,9 @@
 //! over the rows the subproblem held: every equality, and the inequalities,
 //! cones and bounds its solution made active. One sparse Cholesky
 //! factorisation (faer) replaces an interior-point solve of the corrected
-//! subproblem, which costs as much as the step itself.
+//! subproblem, which costs as much as the step itself. The pattern of
+//! `A M⁻¹ Aᵀ` and its symbolic factorisation are kept while the active set
+//! is unchanged, so a repeated correction costs one numeric factorisation.
 //!
 //! Why the metric: `P` is what the subproblem charges for moving each
 //! variable. On an optimal control problem it charges little for states and
@@ -24,11 +26,14 @@
 //! active-set indicator, which needs no threshold on either alone.
 
 use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::reborrow::Reborrow;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{MatMut, Side};
 
 use crate::problem::Derivatives;
 use crate::qp::QpBackend;
+use crate::sparse::Pattern;
 use crate::transcription::Transcription;
 
 /// The subproblem at `y` and its solution, as the correction needs them.
@@ -45,126 +50,219 @@ pub struct Step<'s> {
     pub hessian: &'s [f64],
 }
 
-/// The correction `δ` (scaled variables) for `step`, given the constraint
-/// values at `y + d`. `None` when the system is singular or the correction
-/// is larger than the step (then it is not a second-order term).
-pub fn least_squares_correction<D: Derivatives>(
-    tr: &Transcription<'_, D>,
-    qp: &QpBackend,
-    step: &Step<'_>,
-    trial_constraints: &[f64],
-) -> Option<Vec<f64>> {
-    let n = tr.n;
-    let (y, d, z) = (step.y, step.d, step.z);
-    let trial: Vec<f64> = y.iter().zip(d).map(|(a, b)| a + b).collect();
-    // Slacks of the subproblem rows at its solution: s = b − A d.
-    let ad = qp.a_times(d);
-    let slack: Vec<f64> = qp.b.iter().zip(&ad).map(|(b, a)| b - a).collect();
-    let active = |r: usize| z[r] > slack[r].max(0.0);
+/// Where a coefficient of `A` comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Source {
+    /// Jacobian triplet `k`.
+    Jacobian(usize),
+    /// Cone `cone`, its row `row`, coefficient `index` of that row.
+    Cone {
+        cone: usize,
+        row: usize,
+        index: usize,
+    },
+}
 
-    // M⁻¹ from the Hessian's diagonal; the proximal term keeps it positive.
-    let mut metric = vec![0.0; n];
-    for (k, (&r, &c)) in tr.hess_rows.iter().zip(&tr.hess_cols).enumerate() {
-        if r == c {
-            metric[r] += step.hessian[k];
-        }
-    }
-    // Variables held at a bound are not moved.
-    for (k, r) in qp.ineq_rows().skip(tr.m_ineq).enumerate() {
-        if active(r) {
-            metric[qp.bound_variable(k)] = f64::INFINITY;
-        }
-    }
-    let inv: Vec<f64> = metric
-        .iter()
-        .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
-        .collect();
+/// The structure of `A` and of `A M⁻¹ Aᵀ` for one active set.
+struct Structure {
+    /// Active inequality rows and active cones (the cache key).
+    key: (Vec<usize>, Vec<usize>),
+    /// Rows of A: constraint rows, then one per active cone.
+    m: usize,
+    /// Each coefficient of A: its row, column and source.
+    entries: Vec<(usize, usize, Source)>,
+    /// Products `A[r1, c] A[r2, c] / M_c` as (entry, entry, column), in the
+    /// order of `pattern`'s triplets (the diagonal regularisation follows).
+    pairs: Vec<(usize, usize, usize)>,
+    pattern: Pattern,
+    symbolic_matrix: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicLlt<usize>,
+}
 
-    // Rows of A (sparse) and their residuals r.
-    let mut rows: Vec<Vec<(usize, f64)>> = Vec::new();
-    let mut residual: Vec<f64> = Vec::new();
-    let mut row_of = vec![usize::MAX; tr.m_eq + tr.m_ineq];
-    for r in 0..tr.m_eq + tr.m_ineq {
-        if r < tr.m_eq || active(r) {
-            row_of[r] = rows.len();
-            rows.push(Vec::new());
-            residual.push(trial_constraints[r]);
+/// The least-squares correction with its cached structure.
+#[derive(Default)]
+pub struct LeastSquaresCorrection {
+    structure: Option<Structure>,
+}
+
+impl LeastSquaresCorrection {
+    /// The correction `δ` (scaled variables) for `step`, given the
+    /// constraint values at `y + d`. `None` when the system is singular or
+    /// the correction is larger than the step (then it is not a
+    /// second-order term).
+    pub fn correct<D: Derivatives>(
+        &mut self,
+        tr: &Transcription<'_, D>,
+        qp: &QpBackend,
+        step: &Step<'_>,
+        trial_constraints: &[f64],
+    ) -> Option<Vec<f64>> {
+        let n = tr.n;
+        let (y, d, z) = (step.y, step.d, step.z);
+        let trial: Vec<f64> = y.iter().zip(d).map(|(a, b)| a + b).collect();
+        // Slacks of the subproblem rows at its solution: s = b − A d.
+        let ad = qp.a_times(d);
+        let slack: Vec<f64> = qp.b.iter().zip(&ad).map(|(b, a)| b - a).collect();
+        let active = |r: usize| z[r] > slack[r].max(0.0);
+
+        // M⁻¹ from the Hessian's diagonal (the proximal term keeps it
+        // positive); variables held at a bound get 0: they are not moved.
+        let mut metric = vec![0.0; n];
+        for (k, (&r, &c)) in tr.hess_rows.iter().zip(&tr.hess_cols).enumerate() {
+            if r == c {
+                metric[r] += step.hessian[k];
+            }
         }
-    }
-    for (k, &r) in tr.jac_rows.iter().enumerate() {
-        if row_of[r] != usize::MAX {
-            rows[row_of[r]].push((tr.jac_cols[k], step.jacobian[k]));
-        }
-    }
-    // Active cones: the gradient of ‖v‖ − t at y + d, residual ‖v‖ − t.
-    for (cone, blk) in tr.cones.iter().zip(qp.cone_blocks()) {
-        let r0 = blk.start;
-        let tail = blk
-            .clone()
-            .skip(1)
-            .map(|r| slack[r] * slack[r])
-            .sum::<f64>();
-        if z[r0] <= (slack[r0] - tail.sqrt()).max(0.0) {
-            continue;
-        }
-        let vals: Vec<f64> = cone
-            .rows
+        let mut inv: Vec<f64> = metric
             .iter()
-            .zip(&cone.constants)
-            .map(|(row, k)| row.iter().map(|(c, a)| a * trial[*c]).sum::<f64>() + k)
+            .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
             .collect();
-        let norm = vals[1..].iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm <= f64::EPSILON * vals[0].abs().max(1.0) {
-            // The cone's tip: ‖v‖ has no gradient there.
-            continue;
+        for (k, r) in qp.ineq_rows().skip(tr.m_ineq).enumerate() {
+            if active(r) {
+                inv[qp.bound_variable(k)] = 0.0;
+            }
+        }
+
+        // Active inequality rows; active cones with ‖v‖ > 0 at y + d (at
+        // the tip ‖v‖ has no gradient), their values and ‖v‖.
+        let ineq: Vec<usize> = (tr.m_eq..tr.m_eq + tr.m_ineq)
+            .filter(|&r| active(r))
+            .collect();
+        let mut cones = Vec::new();
+        let mut cone_vals = Vec::new();
+        for (i, (cone, blk)) in tr.cones.iter().zip(qp.cone_blocks()).enumerate() {
+            let r0 = blk.start;
+            let tail = blk
+                .clone()
+                .skip(1)
+                .map(|r| slack[r] * slack[r])
+                .sum::<f64>();
+            if z[r0] <= (slack[r0] - tail.sqrt()).max(0.0) {
+                continue;
+            }
+            let (vals, norm) = cone.values(&trial);
+            if norm > f64::EPSILON * vals[0].abs().max(1.0) {
+                cones.push(i);
+                cone_vals.push((vals, norm));
+            }
+        }
+        let key = (ineq, cones);
+        if self.structure.as_ref().is_none_or(|s| s.key != key) {
+            self.structure = Structure::new(tr, key);
+        }
+        let st = self.structure.as_ref()?;
+
+        // Residuals r: constraint rows, then ‖v‖ − t per active cone.
+        let mut residual: Vec<f64> = (0..tr.m_eq).map(|r| trial_constraints[r]).collect();
+        residual.extend(st.key.0.iter().map(|&r| trial_constraints[r]));
+        residual.extend(cone_vals.iter().map(|(vals, norm)| norm - vals[0]));
+        // Coefficients of A: Jacobian values, and the gradient of ‖v‖ − t
+        // (weight −1 on t's row, vᵢ/‖v‖ on the others).
+        let value = |source: Source| match source {
+            Source::Jacobian(k) => step.jacobian[k],
+            Source::Cone { cone, row, index } => {
+                let pos = st.key.1.partition_point(|&c| c < cone);
+                let (vals, norm) = &cone_vals[pos];
+                let w = if row == 0 { -1.0 } else { vals[row] / norm };
+                w * tr.cones[cone].rows[row][index].1
+            }
+        };
+        let coef: Vec<f64> = st.entries.iter().map(|&(_, _, s)| value(s)).collect();
+        let mut triplet_values: Vec<f64> = st
+            .pairs
+            .iter()
+            .map(|&(e1, e2, c)| coef[e1] * coef[e2] * inv[c])
+            .collect();
+        let scale = triplet_values
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()))
+            .max(f64::MIN_POSITIVE);
+        triplet_values.extend(std::iter::repeat_n(1e-12 * scale, st.m));
+        let mut values = vec![0.0; st.pattern.nnz()];
+        st.pattern.fill(&triplet_values, &mut values);
+        let matrix = SparseColMatRef::new(st.symbolic_matrix.rb(), &values);
+        let llt = Llt::try_new_with_symbolic(st.symbolic.clone(), matrix, Side::Upper).ok()?;
+        let mut w = residual;
+        llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut w, st.m, 1));
+        // δ = −M⁻¹ Aᵀ w.
+        let mut delta = vec![0.0; n];
+        for (&(r, c, _), a) in st.entries.iter().zip(&coef) {
+            delta[c] -= inv[c] * a * w[r];
+        }
+        let step_size = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let size = delta.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        (size.is_finite() && size <= step_size).then_some(delta)
+    }
+}
+
+impl Structure {
+    /// The structure for the active inequality rows and cones in `key`;
+    /// `None` if the symbolic factorisation fails.
+    fn new<D: Derivatives>(
+        tr: &Transcription<'_, D>,
+        key: (Vec<usize>, Vec<usize>),
+    ) -> Option<Self> {
+        // Row of A for each constraint row held.
+        let mut row_of = vec![usize::MAX; tr.m_eq + tr.m_ineq];
+        for r in 0..tr.m_eq {
+            row_of[r] = r;
+        }
+        for (i, &r) in key.0.iter().enumerate() {
+            row_of[r] = tr.m_eq + i;
         }
         let mut entries = Vec::new();
-        for (i, row) in cone.rows.iter().enumerate() {
-            let w = if i == 0 { -1.0 } else { vals[i] / norm };
-            entries.extend(row.iter().map(|&(c, a)| (c, w * a)));
+        for (k, &r) in tr.jac_rows.iter().enumerate() {
+            if row_of[r] != usize::MAX {
+                entries.push((row_of[r], tr.jac_cols[k], Source::Jacobian(k)));
+            }
         }
-        rows.push(entries);
-        residual.push(norm - vals[0]);
-    }
-
-    let m = rows.len();
-    if m == 0 {
-        return None;
-    }
-    // A M⁻¹ Aᵀ by columns of A: Σ_c A[r1, c] A[r2, c] / M_c.
-    let mut by_col: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-    for (r, entries) in rows.iter().enumerate() {
-        for &(c, a) in entries {
-            by_col[c].push((r, a));
+        let mut m = tr.m_eq + key.0.len();
+        for &cone in &key.1 {
+            for (row, coefs) in tr.cones[cone].rows.iter().enumerate() {
+                for (index, &(c, _)) in coefs.iter().enumerate() {
+                    entries.push((m, c, Source::Cone { cone, row, index }));
+                }
+            }
+            m += 1;
         }
-    }
-    let mut trips = Vec::new();
-    for (c, col) in by_col.iter().enumerate() {
-        for &(r1, v1) in col {
-            for &(r2, v2) in col {
-                if r1 <= r2 {
-                    trips.push(Triplet::new(r1, r2, v1 * v2 * inv[c]));
+        // A M⁻¹ Aᵀ (upper triangle) from the coefficients sharing a column.
+        let mut by_col: Vec<Vec<usize>> = vec![Vec::new(); tr.n];
+        for (e, &(_, c, _)) in entries.iter().enumerate() {
+            by_col[c].push(e);
+        }
+        let (mut rows, mut cols, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+        for (c, col) in by_col.iter().enumerate() {
+            for &e1 in col {
+                for &e2 in col {
+                    let (r1, r2) = (entries[e1].0, entries[e2].0);
+                    if r1 <= r2 {
+                        rows.push(r1);
+                        cols.push(r2);
+                        pairs.push((e1, e2, c));
+                    }
                 }
             }
         }
+        rows.extend(0..m);
+        cols.extend(0..m);
+        let pattern = Pattern::new(m, m, &rows, &cols);
+        // Pattern's columns hold sorted, distinct rows: a valid symbolic matrix.
+        let symbolic_matrix = SymbolicSparseColMat::new_checked(
+            m,
+            m,
+            pattern.colptr.clone(),
+            None,
+            pattern.rowval.clone(),
+        );
+        let symbolic = SymbolicLlt::try_new(symbolic_matrix.rb(), Side::Upper).ok()?;
+        Some(Self {
+            key,
+            m,
+            entries,
+            pairs,
+            pattern,
+            symbolic_matrix,
+            symbolic,
+        })
     }
-    let scale = trips
-        .iter()
-        .fold(0.0f64, |a, t| a.max(t.val.abs()))
-        .max(f64::MIN_POSITIVE);
-    trips.extend((0..m).map(|i| Triplet::new(i, i, 1e-12 * scale)));
-    let system = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips).ok()?;
-    let llt = system.sp_cholesky(Side::Upper).ok()?;
-    let mut w = residual;
-    llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut w, m, 1));
-    // δ = −M⁻¹ Aᵀ w.
-    let mut delta = vec![0.0; n];
-    for (r, entries) in rows.iter().enumerate() {
-        for &(c, a) in entries {
-            delta[c] -= inv[c] * a * w[r];
-        }
-    }
-    let step_size = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    let size = delta.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    (size.is_finite() && size <= step_size).then_some(delta)
 }

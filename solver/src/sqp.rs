@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use crate::correction::{Step, least_squares_correction};
+use crate::correction::{LeastSquaresCorrection, Step};
 use crate::multipliers::least_squares_multipliers;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
@@ -89,7 +89,11 @@ impl Default for Settings {
             kkt_solver: KktSolver::Qdldl,
             armijo: 1e-4,
             min_step: 1e-10,
-            proximal: 1e-8,
+            // Well above Clarabel's static regularisation (1e-8), so that the
+            // subproblem's curvature, not the regularisation, sets its KKT
+            // solves: at 1e-8 the flat subproblems near a ZPM solution often
+            // ended "almost solved" with poor steps (see the README).
+            proximal: 1e-6,
             // Chosen on the ZPM problem set (×3/÷1.5 beat ×10/÷3, ×4/÷2 and
             // ×10/÷10 on yaw 90° with 1 and 8 segments, roll 90°, yaw 180°).
             damping_increase: 3.0,
@@ -246,13 +250,7 @@ impl Merit {
             linf = linf.max(viol);
         }
         for cone in &tr.cones {
-            let vals: Vec<f64> = cone
-                .rows
-                .iter()
-                .zip(&cone.constants)
-                .map(|(row, k)| row.iter().map(|(c, a)| a * y[*c]).sum::<f64>() + k)
-                .collect();
-            let norm = vals[1..].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let (vals, norm) = cone.values(y);
             let viol = (norm - vals[0]).max(0.0);
             l1 += viol;
             linf = linf.max(viol);
@@ -452,6 +450,7 @@ pub fn solve<D: Derivatives>(
         qp_tol,
     );
     let mut elastic: Option<Elastic> = None;
+    let mut correction = LeastSquaresCorrection::default();
     let mut lambda = vec![0.0; mcon];
     if settings.initial_multipliers
         && let Some(l) = least_squares_multipliers(tr, &ev)
@@ -687,7 +686,7 @@ pub fn solve<D: Derivatives>(
                     jacobian: &ev.jacobian,
                     hessian: &hess,
                 };
-                if let Some(delta) = least_squares_correction(tr, &qp, &step, &te.constraints) {
+                if let Some(delta) = correction.correct(tr, &qp, &step, &te.constraints) {
                     let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
                     let ce = tr.evaluate(&yc, false);
                     let (cv, _) = Merit::violation(tr, &ce.constraints, &yc);

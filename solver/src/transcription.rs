@@ -72,6 +72,20 @@ pub struct ConeInstance {
     pub constants: Vec<f64>,
 }
 
+impl ConeInstance {
+    /// The affine rows at `y`, `(t, v₁, …)`, and `‖v‖`.
+    pub fn values(&self, y: &[f64]) -> (Vec<f64>, f64) {
+        let vals: Vec<f64> = self
+            .rows
+            .iter()
+            .zip(&self.constants)
+            .map(|(row, k)| row.iter().map(|(c, a)| a * y[*c]).sum::<f64>() + k)
+            .collect();
+        let norm = vals[1..].iter().map(|v| v * v).sum::<f64>().sqrt();
+        (vals, norm)
+    }
+}
+
 /// The NLP: `min f(y) s.t. c_E(y) = 0, c_I(y) ≤ 0, l ≤ y ≤ u, cones`.
 pub struct Transcription<'a, D: Derivatives> {
     pub(crate) ocp: &'a Ocp<D>,
