@@ -12,6 +12,17 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// The JSON summary of a run that must exit 0.
+fn succeeded(out: &std::process::Output) -> serde_json::Value {
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 #[test]
 fn yaw90_peak_is_n_times_inertia_difference() {
     let out_dir = tmp("yaw90");
@@ -22,13 +33,7 @@ fn yaw90_peak_is_n_times_inertia_difference() {
         "--out",
         out_dir.to_str().unwrap(),
     ]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = succeeded(&out);
     assert_eq!(s["status"], "converged");
     let exact = 0.0011 * (5e6 - 3e6);
     for key in [
@@ -97,13 +102,7 @@ fn yaw90_gg_adapts_the_mesh_until_propagation_verifies() {
     let out_dir = tmp("yaw90gg");
     let dir = out_dir.to_str().unwrap();
     let out = zpm(&["solve", "problems/yaw90_gg.json", "--json", "--out", dir]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = succeeded(&out);
     assert_eq!(s["status"], "converged");
     let v = &s["verification"];
     assert!(v["final_attitude_error"].as_f64().unwrap() < 1e-3);

@@ -55,9 +55,10 @@ pub struct Step<'s> {
 enum Source {
     /// Jacobian triplet `k`.
     Jacobian(usize),
-    /// Cone `cone`, its row `row`, coefficient `index` of that row.
+    /// The `slot`-th active cone (in the key's order), its row `row`,
+    /// coefficient `index` of that row.
     Cone {
-        cone: usize,
+        slot: usize,
         row: usize,
         index: usize,
     },
@@ -160,11 +161,10 @@ impl LeastSquaresCorrection {
         // (weight −1 on t's row, vᵢ/‖v‖ on the others).
         let value = |source: Source| match source {
             Source::Jacobian(k) => step.jacobian[k],
-            Source::Cone { cone, row, index } => {
-                let pos = st.key.1.partition_point(|&c| c < cone);
-                let (vals, norm) = &cone_vals[pos];
+            Source::Cone { slot, row, index } => {
+                let (vals, norm) = &cone_vals[slot];
                 let w = if row == 0 { -1.0 } else { vals[row] / norm };
-                w * tr.cones[cone].rows[row][index].1
+                w * tr.cones[st.key.1[slot]].rows[row][index].1
             }
         };
         let coef: Vec<f64> = st.entries.iter().map(|&(_, _, s)| value(s)).collect();
@@ -217,10 +217,10 @@ impl Structure {
             }
         }
         let mut m = tr.m_eq + key.0.len();
-        for &cone in &key.1 {
+        for (slot, &cone) in key.1.iter().enumerate() {
             for (row, coefs) in tr.cones[cone].rows.iter().enumerate() {
                 for (index, &(c, _)) in coefs.iter().enumerate() {
-                    entries.push((m, c, Source::Cone { cone, row, index }));
+                    entries.push((m, c, Source::Cone { slot, row, index }));
                 }
             }
             m += 1;

@@ -261,6 +261,13 @@ impl Merit {
     fn value(&self, f: f64, viol_l1: f64) -> f64 {
         f + self.rho * viol_l1
     }
+
+    /// The merit at `y` (function values only).
+    fn at<D: Derivatives>(&self, tr: &mut Transcription<'_, D>, y: &[f64]) -> f64 {
+        let ev = tr.evaluate(y, false);
+        let (viol, _) = Self::violation(tr, &ev.constraints, y);
+        self.value(ev.objective, viol)
+    }
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
@@ -654,6 +661,8 @@ pub fn solve<D: Derivatives>(
         let clock = Instant::now();
         // Merit changes at the level of rounding are not evidence against a step.
         let noise = 1e-13 * phi0.abs().max(1.0);
+        // A corrected point is judged as a full step.
+        let corrected_target = phi0 + settings.armijo * dphi.min(0.0) + noise;
         let mut alpha = 1.0;
         let mut accepted: Option<(Vec<f64>, f64)> = None;
         let mut trial = vec![0.0; y.len()];
@@ -688,10 +697,8 @@ pub fn solve<D: Derivatives>(
                 };
                 if let Some(delta) = correction.correct(tr, &qp, &step, &te.constraints) {
                     let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
-                    let ce = tr.evaluate(&yc, false);
-                    let (cv, _) = Merit::violation(tr, &ce.constraints, &yc);
-                    let phic = merit.value(ce.objective, cv);
-                    if phic.is_finite() && phic <= phi0 + settings.armijo * dphi.min(0.0) + noise {
+                    let phic = merit.at(tr, &yc);
+                    if phic.is_finite() && phic <= corrected_target {
                         accepted = Some((yc, 1.0));
                         break;
                     }
@@ -707,10 +714,8 @@ pub fn solve<D: Derivatives>(
                 run.qp_iterations += u64::from(soc.iterations);
                 if soc.status == QpStatus::Solved {
                     let yc: Vec<f64> = y.iter().zip(&soc.d).map(|(a, b)| a + b).collect();
-                    let ce = tr.evaluate(&yc, false);
-                    let (cv, _) = Merit::violation(tr, &ce.constraints, &yc);
-                    let phic = merit.value(ce.objective, cv);
-                    if phic.is_finite() && phic <= phi0 + settings.armijo * dphi.min(0.0) + noise {
+                    let phic = merit.at(tr, &yc);
+                    if phic.is_finite() && phic <= corrected_target {
                         accepted = Some((yc, 1.0));
                         break;
                     }
