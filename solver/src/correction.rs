@@ -22,8 +22,8 @@
 //! controls as readily and was measured to need more corrections by
 //! subproblem afterwards.
 //!
-//! A row is active when its dual exceeds its slack, the interior-point
-//! active-set indicator, which needs no threshold on either alone.
+//! Activity is [`QpBackend::active_set`]'s: a row is active when its dual
+//! exceeds its slack.
 
 use faer::linalg::solvers::Solve;
 use faer::reborrow::Reborrow;
@@ -101,11 +101,7 @@ impl LeastSquaresCorrection {
         let n = tr.n;
         let (y, d, z) = (step.y, step.d, step.z);
         let trial: Vec<f64> = y.iter().zip(d).map(|(a, b)| a + b).collect();
-        // Slacks of the subproblem rows at its solution: s = b − A d.
-        let ad = qp.a_times(d);
-        let slack: Vec<f64> = qp.b.iter().zip(&ad).map(|(b, a)| b - a).collect();
-        let active = |r: usize| z[r] > slack[r].max(0.0);
-
+        let active = qp.active_set(d, z);
         // M⁻¹ from the Hessian's diagonal (the proximal term keeps it
         // positive); variables held at a bound get 0: they are not moved.
         let mut metric = vec![0.0; n];
@@ -118,27 +114,22 @@ impl LeastSquaresCorrection {
             .iter()
             .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
             .collect();
-        for (k, r) in qp.ineq_rows().skip(tr.m_ineq).enumerate() {
-            if active(r) {
+        for (k, &held) in active.rows[tr.m_ineq..].iter().enumerate() {
+            if held {
                 inv[qp.bound_variable(k)] = 0.0;
             }
         }
 
         // Active inequality rows; active cones with ‖v‖ > 0 at y + d (at
         // the tip ‖v‖ has no gradient), their values and ‖v‖.
-        let ineq: Vec<usize> = (tr.m_eq..tr.m_eq + tr.m_ineq)
-            .filter(|&r| active(r))
+        let ineq: Vec<usize> = (0..tr.m_ineq)
+            .filter(|&i| active.rows[i])
+            .map(|i| tr.m_eq + i)
             .collect();
         let mut cones = Vec::new();
         let mut cone_vals = Vec::new();
-        for (i, (cone, blk)) in tr.cones.iter().zip(qp.cone_blocks()).enumerate() {
-            let r0 = blk.start;
-            let tail = blk
-                .clone()
-                .skip(1)
-                .map(|r| slack[r] * slack[r])
-                .sum::<f64>();
-            if z[r0] <= (slack[r0] - tail.sqrt()).max(0.0) {
+        for (i, cone) in tr.cones.iter().enumerate() {
+            if !active.cones[i] {
                 continue;
             }
             let (vals, norm) = cone.values(&trial);

@@ -55,6 +55,16 @@ pub enum QpStatus {
     Failed,
 }
 
+/// Which inequality rows and cones a subproblem solution holds active.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ActiveSet {
+    /// One flag per nonnegative-cone row ([`QpBackend::ineq_rows`]: the
+    /// inequalities, then the bounds).
+    pub rows: Vec<bool>,
+    /// One flag per cone.
+    pub cones: Vec<bool>,
+}
+
 /// The QP's rows and their Clarabel description.
 pub struct QpBackend {
     n: usize,
@@ -357,6 +367,27 @@ impl QpBackend {
             z: vec![0.0; self.rows()],
             iterations: 0,
         }
+    }
+
+    /// The rows a subproblem solution `(d, z)` holds active: a row is
+    /// active when its dual exceeds its slack (`s = b − A d`), the
+    /// interior-point active-set indicator, which needs no threshold on
+    /// either alone; a cone when its dual's `t` part exceeds the slack's
+    /// distance from the boundary.
+    pub fn active_set(&self, d: &[f64], z: &[f64]) -> ActiveSet {
+        let ad = self.a_times(d);
+        let slack: Vec<f64> = self.b.iter().zip(&ad).map(|(b, a)| b - a).collect();
+        let rows = self.ineq_rows().map(|r| z[r] > slack[r].max(0.0)).collect();
+        let cones = self
+            .cone_blocks()
+            .into_iter()
+            .map(|blk| {
+                let r0 = blk.start;
+                let tail = blk.skip(1).map(|r| slack[r] * slack[r]).sum::<f64>();
+                z[r0] > (slack[r0] - tail.sqrt()).max(0.0)
+            })
+            .collect();
+        ActiveSet { rows, cones }
     }
 
     /// `g + Aᵀ z`: the NLP's Lagrangian gradient for objective gradient `g`.

@@ -262,11 +262,56 @@ impl Merit {
         f + self.rho * viol_l1
     }
 
-    /// The merit at `y` (function values only).
-    fn at<D: Derivatives>(&self, tr: &mut Transcription<'_, D>, y: &[f64]) -> f64 {
+    /// The merit at `y` (function values only), with the objective and
+    /// the largest violation there.
+    fn at<D: Derivatives>(&self, tr: &mut Transcription<'_, D>, y: &[f64]) -> Trial {
         let ev = tr.evaluate(y, false);
-        let (viol, _) = Self::violation(tr, &ev.constraints, y);
-        self.value(ev.objective, viol)
+        let (viol, viol_inf) = Self::violation(tr, &ev.constraints, y);
+        Trial {
+            merit: self.value(ev.objective, viol),
+            objective: ev.objective,
+            viol_inf,
+        }
+    }
+}
+
+/// A trial point as the line search judges it.
+struct Trial {
+    /// Merit value.
+    merit: f64,
+    /// Objective.
+    objective: f64,
+    /// Largest constraint violation.
+    viol_inf: f64,
+}
+
+/// The line search's acceptance test, the same for a point on the search
+/// line (with `target` its Armijo level) and a corrected point (judged as a
+/// full step).
+struct Acceptance {
+    /// Violation at the current point.
+    viol_inf: f64,
+    /// Objective at the current point.
+    objective: f64,
+    /// Directional derivative of the objective along the step.
+    gd: f64,
+    armijo: f64,
+    /// Violations below this are rounding.
+    feasible: f64,
+    /// Merit and objective changes at the level of rounding.
+    noise: f64,
+}
+
+impl Acceptance {
+    /// Sufficient merit decrease to `target`, or — feasible to tolerance
+    /// at both ends, where the ℓ1 sum of rounding-level residuals times the
+    /// penalty is noise that can exceed the objective's decrease — a
+    /// sufficient decrease of the objective alone, for step length `alpha`.
+    fn accepts(&self, trial: &Trial, target: f64, alpha: f64) -> bool {
+        let feasible_pair = self.viol_inf <= self.feasible && trial.viol_inf <= self.feasible;
+        let objective_ok =
+            trial.objective <= self.objective + self.armijo * alpha * self.gd.min(0.0) + self.noise;
+        trial.merit.is_finite() && (trial.merit <= target || (feasible_pair && objective_ok))
     }
 }
 
@@ -663,6 +708,14 @@ pub fn solve<D: Derivatives>(
         let noise = 1e-13 * phi0.abs().max(1.0);
         // A corrected point is judged as a full step.
         let corrected_target = phi0 + settings.armijo * dphi.min(0.0) + noise;
+        let acceptance = Acceptance {
+            viol_inf,
+            objective: ev.objective,
+            gd,
+            armijo: settings.armijo,
+            feasible: 0.1 * settings.tolerance,
+            noise,
+        };
         let mut alpha = 1.0;
         let mut accepted: Option<(Vec<f64>, f64)> = None;
         let mut trial = vec![0.0; y.len()];
@@ -673,16 +726,16 @@ pub fn solve<D: Derivatives>(
             let te = tr.evaluate(&trial, false);
             let (tv, tv_inf) = Merit::violation(tr, &te.constraints, &trial);
             let phi = merit.value(te.objective, tv);
-            // Feasible to tolerance at both ends: judge the objective alone
-            // (the ℓ1 sum of rounding-level residuals is noise there).
-            let feasible_pair =
-                viol_inf <= 0.1 * settings.tolerance && tv_inf <= 0.1 * settings.tolerance;
-            let objective_ok =
-                te.objective <= ev.objective + settings.armijo * alpha * gd.min(0.0) + noise;
-            if phi.is_finite()
-                && (phi <= phi0 + settings.armijo * alpha * dphi.min(0.0) + noise
-                    || (feasible_pair && objective_ok))
-            {
+            let on_line = Trial {
+                merit: phi,
+                objective: te.objective,
+                viol_inf: tv_inf,
+            };
+            if acceptance.accepts(
+                &on_line,
+                phi0 + settings.armijo * alpha * dphi.min(0.0) + noise,
+                alpha,
+            ) {
                 accepted = Some((trial.clone(), alpha));
                 break;
             }
@@ -697,8 +750,7 @@ pub fn solve<D: Derivatives>(
                 };
                 if let Some(delta) = correction.correct(tr, &qp, &step, &te.constraints) {
                     let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
-                    let phic = merit.at(tr, &yc);
-                    if phic.is_finite() && phic <= corrected_target {
+                    if acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
                         accepted = Some((yc, 1.0));
                         break;
                     }
@@ -714,8 +766,7 @@ pub fn solve<D: Derivatives>(
                 run.qp_iterations += u64::from(soc.iterations);
                 if soc.status == QpStatus::Solved {
                     let yc: Vec<f64> = y.iter().zip(&soc.d).map(|(a, b)| a + b).collect();
-                    let phic = merit.at(tr, &yc);
-                    if phic.is_finite() && phic <= corrected_target {
+                    if acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
                         accepted = Some((yc, 1.0));
                         break;
                     }
@@ -803,4 +854,59 @@ fn print_log(e: &IterationLog) {
         e.qp_iterations,
         e.milliseconds
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Acceptance, Trial};
+
+    /// At a feasible point with objective 1 and a descent step (gd = −1e-9).
+    fn acceptance() -> Acceptance {
+        Acceptance {
+            viol_inf: 1e-13,
+            objective: 1.0,
+            gd: -1e-9,
+            armijo: 1e-4,
+            feasible: 1e-9,
+            noise: 1e-13,
+        }
+    }
+
+    #[test]
+    fn feasible_points_are_judged_by_the_objective_alone() {
+        let a = acceptance();
+        // The penalty times rounding-level residuals puts the merit above
+        // the target, but the point is feasible and the objective falls.
+        let trial = Trial {
+            merit: 1.0 + 1e-8,
+            objective: 1.0 - 1e-9,
+            viol_inf: 1e-12,
+        };
+        assert!(a.accepts(&trial, 1.0 - 1e-13, 1.0));
+        // The same objective with a violation above the feasibility level.
+        let infeasible = Trial {
+            viol_inf: 1e-8,
+            ..trial
+        };
+        assert!(!a.accepts(&infeasible, 1.0 - 1e-13, 1.0));
+        // Feasible, but the objective rises.
+        let rising = Trial {
+            merit: 1.0 + 1e-8,
+            objective: 1.0 + 1e-9,
+            viol_inf: 1e-12,
+        };
+        assert!(!a.accepts(&rising, 1.0 - 1e-13, 1.0));
+        // Sufficient merit decrease is enough on its own.
+        let merit_ok = Trial {
+            merit: 1.0 - 1e-6,
+            objective: 1.0 + 1e-9,
+            viol_inf: 1e-8,
+        };
+        assert!(a.accepts(&merit_ok, 1.0 - 1e-13, 1.0));
+        let not_finite = Trial {
+            merit: f64::NAN,
+            ..merit_ok
+        };
+        assert!(!a.accepts(&not_finite, 1.0 - 1e-13, 1.0));
+    }
 }
