@@ -285,9 +285,8 @@ struct Trial {
     viol_inf: f64,
 }
 
-/// The line search's acceptance test, the same for a point on the search
-/// line (with `target` its Armijo level) and a corrected point (judged as a
-/// full step).
+/// The line search's acceptance test for a point on the search line (with
+/// `target` its Armijo level) or a corrected point (judged as a full step).
 struct Acceptance {
     /// Violation at the current point.
     viol_inf: f64,
@@ -296,23 +295,41 @@ struct Acceptance {
     /// Directional derivative of the objective along the step.
     gd: f64,
     armijo: f64,
-    /// Violations below this are rounding.
+    /// Violations at or below this count as feasible.
     feasible: f64,
     /// Merit and objective changes at the level of rounding.
     noise: f64,
 }
 
 impl Acceptance {
-    /// Sufficient merit decrease to `target`, or — feasible to tolerance
-    /// at both ends, where the ℓ1 sum of rounding-level residuals times the
-    /// penalty is noise that can exceed the objective's decrease — a
-    /// sufficient decrease of the objective alone, for step length `alpha`.
+    /// Sufficient merit decrease to `target`, or — feasible at both ends,
+    /// where the ℓ1 sum of tiny residuals times the penalty can exceed the
+    /// objective's decrease — a sufficient decrease of the objective alone,
+    /// for step length `alpha`.
     fn accepts(&self, trial: &Trial, target: f64, alpha: f64) -> bool {
         let feasible_pair = self.viol_inf <= self.feasible && trial.viol_inf <= self.feasible;
         let objective_ok =
             trial.objective <= self.objective + self.armijo * alpha * self.gd.min(0.0) + self.noise;
         trial.merit.is_finite() && (trial.merit <= target || (feasible_pair && objective_ok))
     }
+}
+
+/// The rounding error of the constraint values at `y`, largest over the
+/// rows: a row evaluated as a sum of `n` terms of sizes `|J_rk y_k|` (its
+/// linearisation's terms) errs by up to `n ε Σ_k |J_rk y_k|`.
+fn rounding_level<D: Derivatives>(tr: &Transcription<'_, D>, ev: &Evaluation, y: &[f64]) -> f64 {
+    let rows = tr.m_eq + tr.m_ineq;
+    let mut size = vec![0.0; rows];
+    let mut terms = vec![0usize; rows];
+    for ((&r, &c), j) in tr.jac_rows.iter().zip(&tr.jac_cols).zip(&ev.jacobian) {
+        size[r] += (j * y[c]).abs();
+        terms[r] += 1;
+    }
+    size.iter()
+        .zip(&terms)
+        .zip(&ev.constraints)
+        .map(|((s, &n), c)| (n as f64 + 1.0) * f64::EPSILON * (s + c.abs()))
+        .fold(0.0, f64::max)
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
@@ -708,6 +725,7 @@ pub fn solve<D: Derivatives>(
         let noise = 1e-13 * phi0.abs().max(1.0);
         // A corrected point is judged as a full step.
         let corrected_target = phi0 + settings.armijo * dphi.min(0.0) + noise;
+        // Points on the line count as feasible at 0.1 × tolerance.
         let acceptance = Acceptance {
             viol_inf,
             objective: ev.objective,
@@ -715,6 +733,17 @@ pub fn solve<D: Derivatives>(
             armijo: settings.armijo,
             feasible: 0.1 * settings.tolerance,
             noise,
+        };
+        // Corrected points only at the constraints' rounding level: judged by
+        // the objective alone at tolerance level, they let the iterates drift
+        // along the tolerance (yaw 180° over eight meshes: median 119 SQP
+        // iterations against 87.5), while at the rounding level they end the
+        // stall of the one-segment meshes, whose dense differentiation matrix
+        // makes every defect's rounding error ≈ 3e-13 (40 nodes: 50
+        // iterations against 91).
+        let corrected_acceptance = Acceptance {
+            feasible: rounding_level(tr, &ev, &y).min(acceptance.feasible),
+            ..acceptance
         };
         let mut alpha = 1.0;
         let mut accepted: Option<(Vec<f64>, f64)> = None;
@@ -750,7 +779,7 @@ pub fn solve<D: Derivatives>(
                 };
                 if let Some(delta) = correction.correct(tr, &qp, &step, &te.constraints) {
                     let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
-                    if acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
+                    if corrected_acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
                         accepted = Some((yc, 1.0));
                         break;
                     }
@@ -766,7 +795,7 @@ pub fn solve<D: Derivatives>(
                 run.qp_iterations += u64::from(soc.iterations);
                 if soc.status == QpStatus::Solved {
                     let yc: Vec<f64> = y.iter().zip(&soc.d).map(|(a, b)| a + b).collect();
-                    if acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
+                    if corrected_acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
                         accepted = Some((yc, 1.0));
                         break;
                     }
