@@ -9,7 +9,9 @@
 //! a solve does not verify, [`run`] keeps the total node count and halves
 //! the number of segments (8 → 4 → 2 → 1 for the paper files), each stage
 //! warm-started from the previous one, until propagation confirms the path.
-//! Every stage is reported; nothing is hidden.
+//! A stage with a next mesh is abandoned as `stalled` when its KKT residual
+//! has not halved in [`STALL_WINDOW`] iterations; the last runs to the
+//! iteration limit. Every stage is reported; nothing is hidden.
 
 use std::rc::Rc;
 
@@ -62,6 +64,13 @@ impl Stage {
 /// within a segment, so one segment of 40 nodes costs ≈ 0.1–0.2 s per
 /// subproblem and one of 80 nodes ≈ 1 s.
 pub const MAX_SEGMENT_NODES: usize = 40;
+
+/// A stage that has a next mesh stops as stalled when its KKT residual has
+/// not halved in this many SQP iterations: on roll 180° gg the 8 × 5 and
+/// 4 × 10 stages crawled at KKT ≈ 2e-4 to the 200-iteration limit, while
+/// the slowest stage that converges (roll 90° gg on 8 × 5, 147 iterations)
+/// falls at least 9× in every 50.
+pub const STALL_WINDOW: usize = 50;
 
 /// The meshes tried from `first`: `first` itself, then the same total node
 /// count on ⌈K/2⌉, ⌈K/4⌉, … equal segments, down to one segment or to
@@ -117,12 +126,17 @@ pub fn run(p: Problem, first: Option<Vec<usize>>, verbose: bool) -> Report {
     let mut stages = Vec::new();
     let mut best: Option<Report> = None;
     let mut total_s = 0.0;
-    for mesh in meshes {
+    let last = meshes.len() - 1;
+    for (i, mesh) in meshes.into_iter().enumerate() {
         let warm = guess.is_some();
         let g = guess
             .take()
             .unwrap_or_else(|| plan::guess(&p, &units, plan::GuessKind::SmoothEigenAxis));
-        let r = trajectory::run_from(p.clone(), Some(mesh), g, verbose);
+        let mut settings = plan::settings(&p, verbose);
+        if i < last {
+            settings.stall_window = Some(STALL_WINDOW);
+        }
+        let r = trajectory::run_from(p.clone(), Some(mesh), g, &settings);
         total_s += r.time_s;
         stages.push(Stage::of(&r, warm));
         guess = warm_guess(&r.plan.solution);

@@ -134,7 +134,8 @@ pub fn run_with_guess(
 ) -> Report {
     let units = plan::Units::of(&p);
     let guess = plan::guess(&p, &units, kind);
-    run_from(p, nodes_per_segment, guess, verbose)
+    let settings = plan::settings(&p, verbose);
+    run_from(p, nodes_per_segment, guess, &settings)
 }
 
 /// One solve on one mesh from `guess` (nondimensional).
@@ -142,10 +143,9 @@ pub fn run_from(
     p: Problem,
     nodes_per_segment: Option<Vec<usize>>,
     guess: zpm_solver::Guess,
-    verbose: bool,
+    settings: &zpm_solver::Settings,
 ) -> Report {
-    let settings = plan::settings(&p, verbose);
-    let plan = Plan::solve(&p, nodes_per_segment, Some(guess), &settings);
+    let plan = Plan::solve(&p, nodes_per_segment, Some(guess), settings);
     let dense = sample(&plan, p.maneuver.duration_s, DENSE_POINTS);
     let verification = verify::verify(&plan, &dense.t_s, &dense.h_norm_nms);
     let outcome = match plan.solution.status {

@@ -48,6 +48,11 @@ pub struct Settings {
     pub inexact_subproblems: bool,
     /// Which curvature the subproblem Hessian carries.
     pub hessian: HessianModel,
+    /// Stop with [`Status::Stalled`] when no KKT residual of the last this
+    /// many iterations is below half the one before them: for callers that
+    /// have something better to do with a stalled run (a mesh ladder tries
+    /// the next mesh). `None`: run to the iteration limit.
+    pub stall_window: Option<usize>,
 }
 
 /// Tight subproblem tolerance relative to the SQP tolerance (0.01 cost
@@ -103,6 +108,7 @@ impl Default for Settings {
             initial_multipliers: true,
             inexact_subproblems: true,
             hessian: HessianModel::default(),
+            stall_window: None,
         }
     }
 }
@@ -129,6 +135,9 @@ pub enum Status {
     Converged,
     /// Iteration limit reached.
     IterationLimit,
+    /// The KKT residual did not halve over [`Settings::stall_window`]
+    /// iterations.
+    Stalled,
     /// No acceptable step along the search direction.
     LineSearchFailed,
     /// A subproblem was proven infeasible: the problem is likely infeasible.
@@ -143,6 +152,7 @@ impl Status {
         match self {
             Status::Converged => "converged",
             Status::IterationLimit => "iteration-limit",
+            Status::Stalled => "stalled",
             Status::LineSearchFailed => "line-search-failed",
             Status::SubproblemInfeasible => "subproblem-infeasible",
             Status::NumericalError => "numerical-error",
@@ -543,6 +553,9 @@ pub fn solve<D: Derivatives>(
     }
 
     for iter in 1..=settings.max_iterations {
+        if settings.stall_window.is_some_and(|w| stalled(&run.log, w)) {
+            return run.finish(Status::Stalled, iter - 1, y, lambda, ev.objective);
+        }
         let it_clock = Instant::now();
         let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, &y);
         run.residuals.feasibility = viol_inf;
@@ -851,6 +864,20 @@ pub fn solve<D: Derivatives>(
     run.finish(Status::IterationLimit, iters, y, lambda, objective)
 }
 
+/// No finite KKT residual of the last `window` iterations is below half
+/// the one `window + 1` iterations back.
+fn stalled(log: &[IterationLog], window: usize) -> bool {
+    let Some(then) = log.len().checked_sub(window + 1).map(|i| log[i].kkt) else {
+        return false;
+    };
+    let best = log[log.len() - window..]
+        .iter()
+        .map(|e| e.kkt)
+        .filter(|k| k.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    then.is_finite() && best > 0.5 * then
+}
+
 /// Scaled KKT residuals at the current point with the subproblem's
 /// multipliers `z`.
 fn kkt_residuals(qp: &QpBackend, gradient: &[f64], z: &[f64], feasibility: f64) -> Residuals {
@@ -887,7 +914,37 @@ fn print_log(e: &IterationLog) {
 
 #[cfg(test)]
 mod tests {
-    use super::{Acceptance, Trial};
+    use super::{Acceptance, IterationLog, Trial, stalled};
+
+    fn log(kkt: &[f64]) -> Vec<IterationLog> {
+        kkt.iter()
+            .enumerate()
+            .map(|(i, &k)| IterationLog {
+                iteration: i + 1,
+                objective: 0.0,
+                constraint_violation: 0.0,
+                kkt: k,
+                step_norm: 0.0,
+                step_length: 1.0,
+                qp_iterations: 0,
+                milliseconds: 0.0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_run_is_stalled_when_its_kkt_residual_does_not_halve_over_the_window() {
+        // Too short to judge.
+        assert!(!stalled(&log(&[1.0, 1.0, 1.0]), 3));
+        // Flat over the window.
+        assert!(stalled(&log(&[1.0, 0.9, 0.8, 0.7]), 3));
+        // Halved once in the window (a later rise does not matter).
+        assert!(!stalled(&log(&[1.0, 0.9, 0.4, 0.8]), 3));
+        // Restoration steps (no KKT residual) are no progress.
+        assert!(stalled(&log(&[1.0, f64::NAN, f64::NAN, 0.6]), 3));
+        // Judged on the last window only.
+        assert!(stalled(&log(&[10.0, 1.0, 0.9, 0.8, 0.7]), 3));
+    }
 
     /// At a feasible point with objective 1 and a descent step (gd = −1e-9).
     fn acceptance() -> Acceptance {
