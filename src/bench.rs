@@ -27,7 +27,10 @@ pub struct BenchRow {
     pub jacobian_nonzeros: usize,
     /// SQP status.
     pub status: String,
-    /// SQP iterations.
+    /// The coarse presolve as `N/K:iterations` (`-` for none); its time is
+    /// in the total, its iterations are not in `iterations`.
+    pub presolve: String,
+    /// SQP iterations on the measured mesh.
     pub iterations: usize,
     /// Interior-point iterations over all subproblems.
     pub qp_iterations: u64,
@@ -62,9 +65,13 @@ pub fn measure(
     segments: usize,
     kkt: KktSolver,
     soc: SecondOrderCorrection,
+    presolve: bool,
     repeats: usize,
 ) -> BenchRow {
     let mesh = crate::problem::split_nodes(nodes, segments);
+    let mut p = p.clone();
+    p.solver.presolve = presolve;
+    let p = &p;
     let mut settings = plan::settings(p, false);
     settings.kkt_solver = kkt;
     settings.second_order_correction = soc;
@@ -96,6 +103,14 @@ pub fn measure(
         variables: n_vars,
         jacobian_nonzeros: s.jacobian_nonzeros,
         status: s.status.as_str().into(),
+        presolve: s.presolve.as_ref().map_or_else(
+            || "-".to_string(),
+            |r| {
+                let n: usize = r.nodes_per_segment.iter().sum();
+                let used = if r.used { "" } else { " unused" };
+                format!("{n}/{}:{}{used}", r.nodes_per_segment.len(), r.iterations)
+            },
+        ),
         iterations: s.iterations,
         qp_iterations: s.qp_iterations,
         total_ms: t.total * 1e3,
@@ -123,7 +138,7 @@ pub fn soc_name(soc: SecondOrderCorrection) -> &'static str {
 /// Text table of rows.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut s = format!(
-        "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>12}\n",
+        "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>8} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>12}\n",
         "N",
         "K",
         "kkt",
@@ -131,6 +146,7 @@ pub fn table(rows: &[BenchRow]) -> String {
         "vars",
         "jac nnz",
         "status",
+        "presolve",
         "its",
         "qp its",
         "total ms",
@@ -144,7 +160,7 @@ pub fn table(rows: &[BenchRow]) -> String {
     );
     for r in rows {
         s += &format!(
-            "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>12.3}\n",
+            "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>8} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>12.3}\n",
             r.nodes,
             r.segments,
             r.kkt,
@@ -152,6 +168,7 @@ pub fn table(rows: &[BenchRow]) -> String {
             r.variables,
             r.jacobian_nonzeros,
             r.status,
+            r.presolve,
             r.iterations,
             r.qp_iterations,
             r.total_ms,

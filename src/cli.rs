@@ -66,6 +66,11 @@ pub enum Command {
         /// does not verify (as `transcription.refine: false`).
         #[arg(long)]
         no_refine: bool,
+        /// Grid sequencing: solve first on a quarter of the segments with
+        /// six nodes each and start from that solution (as
+        /// `solver.presolve: true`).
+        #[arg(long)]
+        presolve: bool,
         /// Output folder (default out/NAME).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -95,6 +100,9 @@ pub enum Command {
         /// default), the corrected subproblem only, or both.
         #[arg(long, value_parser = ["least-squares", "subproblem", "both"], default_value = "least-squares")]
         soc: String,
+        /// Grid sequencing (`solver.presolve`): off, on, or both in one run.
+        #[arg(long, value_parser = ["off", "on", "both"], default_value = "off")]
+        presolve: String,
         /// Repeats per case (the fastest is kept).
         #[arg(long, default_value_t = 3)]
         repeats: usize,
@@ -160,6 +168,7 @@ pub fn run(cli: Cli) -> Result<i32, ZpmError> {
             nodes,
             segments,
             no_refine,
+            presolve,
             out,
             json,
             quiet,
@@ -170,6 +179,7 @@ pub fn run(cli: Cli) -> Result<i32, ZpmError> {
                 nodes,
                 segments,
                 no_refine,
+                presolve,
             },
             out,
             json,
@@ -195,10 +205,23 @@ pub fn run(cli: Cli) -> Result<i32, ZpmError> {
             cases,
             kkt,
             soc,
+            presolve,
             repeats,
             max_iterations,
             json,
-        } => cmd_bench(&problem, &cases, &kkt, &soc, repeats, max_iterations, json).map(|_| 0),
+        } => cmd_bench(
+            &problem,
+            &cases,
+            BenchVariants {
+                kkt: &kkt,
+                soc: &soc,
+                presolve: &presolve,
+            },
+            repeats,
+            max_iterations,
+            json,
+        )
+        .map(|_| 0),
         Command::Envelope {
             array,
             count,
@@ -290,11 +313,17 @@ fn cmd_converge(path: &std::path::Path, nodes: &[usize], json: bool) -> Result<(
     Ok(())
 }
 
+/// The variants `bench` compares in one run.
+struct BenchVariants<'a> {
+    kkt: &'a str,
+    soc: &'a str,
+    presolve: &'a str,
+}
+
 fn cmd_bench(
     path: &std::path::Path,
     cases: &[String],
-    kkt: &str,
-    soc: &str,
+    variants: BenchVariants<'_>,
     repeats: usize,
     max_iterations: Option<usize>,
     json: bool,
@@ -328,26 +357,34 @@ fn cmd_bench(
     if list.is_empty() {
         list = crate::bench::DEFAULT_CASES.to_vec();
     }
-    let kkts: Vec<zpm_solver::KktSolver> = match kkt {
+    let kkts: Vec<zpm_solver::KktSolver> = match variants.kkt {
         "faer" => vec![zpm_solver::KktSolver::Faer],
         "both" => vec![zpm_solver::KktSolver::Qdldl, zpm_solver::KktSolver::Faer],
         _ => vec![zpm_solver::KktSolver::Qdldl],
     };
     use zpm_solver::SecondOrderCorrection as Soc;
-    let socs: Vec<Soc> = match soc {
+    let socs: Vec<Soc> = match variants.soc {
         "subproblem" => vec![Soc::Subproblem],
         "both" => vec![Soc::LeastSquares, Soc::Subproblem],
         _ => vec![Soc::LeastSquares],
+    };
+    let presolves: Vec<bool> = match variants.presolve {
+        "on" => vec![true],
+        "both" => vec![false, true],
+        _ => vec![false],
     };
     let mut rows = Vec::new();
     for (n, k) in list {
         for &solver in &kkts {
             for &correction in &socs {
-                let row = crate::bench::measure(&p, n, k, solver, correction, repeats);
-                if !json {
-                    eprint!("{}", crate::bench::table(std::slice::from_ref(&row)));
+                for &presolve in &presolves {
+                    let row =
+                        crate::bench::measure(&p, n, k, solver, correction, presolve, repeats);
+                    if !json {
+                        eprint!("{}", crate::bench::table(std::slice::from_ref(&row)));
+                    }
+                    rows.push(row);
                 }
-                rows.push(row);
             }
         }
     }
@@ -368,6 +405,7 @@ struct MeshArgs {
     nodes: Option<usize>,
     segments: Option<usize>,
     no_refine: bool,
+    presolve: bool,
 }
 
 fn cmd_solve(
@@ -382,6 +420,9 @@ fn cmd_solve(
     let mesh = mesh_override(&p, m.nodes, m.segments)?;
     if m.no_refine {
         p.refine = false;
+    }
+    if m.presolve {
+        p.solver.presolve = true;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&p.name));
     let report = crate::trajectory::run(p, mesh, verbose);

@@ -285,7 +285,8 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Solve `p` from the default guess (or `guess`) with `settings`.
+    /// Solve `p` from the default guess (or `guess`) with `settings`, after
+    /// a coarse presolve when the problem asks for one (`solver.presolve`).
     pub fn solve(
         p: &Problem,
         nodes_per_segment: Option<Vec<usize>>,
@@ -294,7 +295,11 @@ impl Plan {
     ) -> Self {
         let zocp = build(p, nodes_per_segment);
         let guess = guess.unwrap_or_else(|| default_guess(p, &zocp.units));
-        let solution = zpm_solver::solve(&zocp.ocp, &zocp.mesh, &guess, settings);
+        let mut settings = settings.clone();
+        if p.solver.presolve && settings.presolve.is_none() {
+            settings.presolve = zpm_solver::Presolve::for_mesh(&zocp.mesh);
+        }
+        let solution = zpm_solver::solve(&zocp.ocp, &zocp.mesh, &guess, &settings);
         Self { zocp, solution }
     }
 

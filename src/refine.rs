@@ -13,10 +13,7 @@
 //! has not halved in [`STALL_WINDOW`] iterations; the last runs to the
 //! iteration limit. Every stage is reported; nothing is hidden.
 
-use std::rc::Rc;
-
 use serde::Serialize;
-use zpm_solver::{Guess, Solution};
 
 use crate::plan;
 use crate::problem::{Problem, split_nodes};
@@ -40,8 +37,39 @@ pub struct Stage {
     pub peak_momentum_nms: f64,
     /// Whether the stage started from the previous stage's solution.
     pub warm_start: bool,
-    /// SQP wall time (s).
+    /// SQP wall time (s), the presolve's included.
     pub time_s: f64,
+    /// The coarse presolve that started this stage, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub presolve: Option<PresolveStage>,
+}
+
+/// A presolve as the trajectory file reports it.
+#[derive(Debug, Clone, Serialize)]
+pub struct PresolveStage {
+    /// LG nodes per segment of the coarse mesh.
+    pub nodes_per_segment: Vec<usize>,
+    /// Its SQP status.
+    pub status: String,
+    /// Its SQP iterations (not counted in the stage's).
+    pub iterations: usize,
+    /// Its wall time (s).
+    pub time_s: f64,
+    /// Whether the stage started from it.
+    pub used: bool,
+}
+
+impl PresolveStage {
+    /// The record of `s`'s presolve, if it had one.
+    pub fn of(s: &zpm_solver::Solution) -> Option<Self> {
+        s.presolve.as_ref().map(|p| Self {
+            nodes_per_segment: p.nodes_per_segment.clone(),
+            status: p.status.as_str().to_string(),
+            iterations: p.iterations,
+            time_s: p.time_s,
+            used: p.used,
+        })
+    }
 }
 
 impl Stage {
@@ -56,6 +84,7 @@ impl Stage {
             peak_momentum_nms: r.peak_dense_nms(),
             warm_start,
             time_s: r.time_s,
+            presolve: PresolveStage::of(s),
         }
     }
 }
@@ -86,28 +115,6 @@ pub fn ladder(first: &[usize]) -> Vec<Vec<usize>> {
     out
 }
 
-/// The solution as an initial guess for another mesh (its interpolants);
-/// `None` when it is not finite.
-pub fn warm_guess(sol: &Solution) -> Option<Guess> {
-    let finite = sol
-        .states
-        .iter()
-        .chain(&sol.controls)
-        .flatten()
-        .chain(&sol.params)
-        .all(|v| v.is_finite());
-    if !finite {
-        return None;
-    }
-    let a = Rc::new(sol.clone());
-    let b = Rc::clone(&a);
-    Some(Guess {
-        state: Box::new(move |t| a.state_at(t)),
-        control: Box::new(move |t| b.control_at(t)),
-        params: sol.params.clone(),
-    })
-}
-
 /// Solve `p` on `first` (default: the problem's mesh) and, when the
 /// problem allows it (`transcription.refine`) and the path does not
 /// verify, along [`ladder`]. Stops at the first verified path or proven
@@ -136,10 +143,13 @@ pub fn run(p: Problem, first: Option<Vec<usize>>, verbose: bool) -> Report {
         if i < last {
             settings.stall_window = Some(STALL_WINDOW);
         }
-        let r = trajectory::run_from(p.clone(), Some(mesh), g, &settings);
+        // A warm-started stage needs no presolve.
+        let mut stage_problem = p.clone();
+        stage_problem.solver.presolve &= !warm;
+        let r = trajectory::run_from(stage_problem, Some(mesh), g, &settings);
         total_s += r.time_s;
         stages.push(Stage::of(&r, warm));
-        guess = warm_guess(&r.plan.solution);
+        guess = r.plan.solution.as_guess();
         let done = matches!(
             r.outcome,
             Outcome::Converged | Outcome::SubproblemInfeasible

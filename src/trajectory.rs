@@ -223,6 +223,7 @@ impl Report {
             },
             "tolerance": self.problem.solver.tolerance,
             "nodes_per_segment": self.plan.zocp.mesh.nodes,
+            "presolve": crate::refine::PresolveStage::of(s),
             "mesh_stages": self.stages,
             "timing_s": {
                 "derivatives": s.timing.derivatives,
@@ -387,6 +388,21 @@ impl Report {
             s.residuals.complementarity,
             self.problem.solver.tolerance
         );
+        let first_presolve = self
+            .stages
+            .first()
+            .and_then(|st| st.presolve.clone())
+            .or_else(|| crate::refine::PresolveStage::of(s));
+        if let Some(pre) = first_presolve {
+            t += &format!(
+                "  presolve            {:?} LG nodes per segment: {}, {} SQP iterations, {:.3} s (included above){}\n",
+                pre.nodes_per_segment,
+                pre.status,
+                pre.iterations,
+                pre.time_s,
+                if pre.used { "" } else { "; not used" }
+            );
+        }
         t += &format!(
             "  mesh                {:?} LG nodes per segment\n",
             self.plan.zocp.mesh.nodes

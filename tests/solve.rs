@@ -92,6 +92,40 @@ fn yaw90_peak_is_n_times_inertia_difference() {
     std::fs::remove_dir_all(&out_dir).unwrap();
 }
 
+/// Grid sequencing (`--presolve`): the same verified optimum — the peak
+/// is fixed by conservation, 2200 N·m·s — reached from a converged coarse
+/// solve on 2 × 6 nodes that the report names, in fewer SQP iterations on
+/// the file's 8 × 5 mesh than without it (19 without, measured).
+#[test]
+fn yaw90_presolve_reaches_the_same_peak() {
+    let out_dir = tmp("yaw90pre");
+    let dir = out_dir.to_str().unwrap();
+    let out = zpm(&[
+        "solve",
+        "problems/yaw90.json",
+        "--presolve",
+        "--json",
+        "--out",
+        dir,
+    ]);
+    let s = succeeded(&out);
+    assert_eq!(s["status"], "converged");
+    let exact = 0.0011 * (5e6 - 3e6);
+    let peak = s["peak_momentum_nodes_Nms"].as_f64().unwrap();
+    assert!((peak - exact).abs() <= 1e-3 * exact, "{peak} vs {exact}");
+    let pre = &s["solver"]["presolve"];
+    assert_eq!(pre["status"], "converged", "{pre}");
+    assert_eq!(pre["used"], true);
+    assert_eq!(pre["nodes_per_segment"], serde_json::json!([6, 6]));
+    let fine = s["solver"]["iterations"].as_u64().unwrap();
+    assert!(
+        fine <= 12,
+        "{fine} SQP iterations on 8 × 5 after the presolve"
+    );
+    assert!(s["solver"]["time_s"].as_f64().unwrap() >= pre["time_s"].as_f64().unwrap());
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}
+
 /// Gravity gradient: the file's 8 × 5 mesh converges but its control, flown
 /// open loop, misses the target (the LVLH hold is unstable); `solve` keeps
 /// the 40 nodes on fewer, longer segments until propagation verifies, and

@@ -8,8 +8,9 @@
 //!   and [`autodiff`] (exact derivatives from one scalar-generic function);
 //! - the transcription: [`lg`] (points, weights, differentiation matrix)
 //!   and [`transcription`] (the sparse NLP on a multi-segment mesh);
-//! - the algorithm: [`sqp`] (merit, line search, termination, status) and
-//!   [`correction`] (least-squares second-order corrections);
+//! - the algorithm: [`sqp`] (merit, line search, termination, status),
+//!   [`correction`] (least-squares second-order corrections) and
+//!   [`presolve`] (grid sequencing from a coarse mesh);
 //! - the subproblem backend: [`qp`] (Clarabel with data updates).
 //!
 //! [`solution::solve`] runs all of it and returns states, controls,
@@ -23,6 +24,7 @@ pub mod autodiff;
 pub mod correction;
 pub mod lg;
 pub mod multipliers;
+pub mod presolve;
 pub mod problem;
 pub mod qp;
 pub mod solution;
@@ -31,6 +33,7 @@ pub mod sqp;
 pub mod transcription;
 
 pub use autodiff::{AutoDiff, OcpFunctions, Scalar};
+pub use presolve::{Presolve, PresolveRecord};
 pub use problem::{Affine, Bounds, Derivatives, Dims, Guess, Ocp, Scaling, SecondOrderCone};
 pub use qp::KktSolver;
 pub use solution::{Solution, solve};

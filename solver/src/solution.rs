@@ -2,6 +2,7 @@
 //! states, controls, parameters, costate estimates and their interpolants.
 
 use crate::lg::lagrange_basis;
+use crate::presolve::PresolveRecord;
 use crate::problem::{Derivatives, Guess, Ocp};
 use crate::sqp::{self, IterationLog, Residuals, Settings, Status, Timing};
 use crate::transcription::{Mesh, Transcription};
@@ -63,6 +64,10 @@ pub struct Solution {
     pub segments: Vec<SegmentData>,
     /// Number of Jacobian non-zeros of the transcription (pattern entries).
     pub jacobian_nonzeros: usize,
+    /// The coarse solve that gave the initial guess ([`Settings::presolve`]);
+    /// its time is included in [`Solution::timing`], its iterations are not
+    /// in [`Solution::iterations`].
+    pub presolve: Option<PresolveRecord>,
 }
 
 impl Solution {
@@ -120,6 +125,45 @@ impl Solution {
 
 /// Transcribe `ocp` on `mesh`, solve from `guess`, and unscale.
 pub fn solve<D: Derivatives>(
+    ocp: &Ocp<D>,
+    mesh: &Mesh,
+    guess: &Guess,
+    settings: &Settings,
+) -> Solution {
+    let Some(pre) = &settings.presolve else {
+        return solve_on(ocp, mesh, guess, settings);
+    };
+    let direct = Settings {
+        presolve: None,
+        ..settings.clone()
+    };
+    let coarse_settings = Settings {
+        tolerance: pre.tolerance,
+        max_iterations: pre.max_iterations,
+        stall_window: None,
+        ..direct.clone()
+    };
+    let coarse = solve_on(ocp, &pre.mesh, guess, &coarse_settings);
+    let warm = if coarse.status == Status::Converged {
+        coarse.as_guess()
+    } else {
+        None
+    };
+    let mut sol = solve_on(ocp, mesh, warm.as_ref().unwrap_or(guess), &direct);
+    sol.timing.add(&coarse.timing);
+    sol.presolve = Some(PresolveRecord {
+        nodes_per_segment: pre.mesh.nodes.clone(),
+        status: coarse.status,
+        iterations: coarse.iterations,
+        qp_iterations: coarse.qp_iterations,
+        time_s: coarse.timing.total,
+        used: warm.is_some(),
+    });
+    sol
+}
+
+/// [`solve`] on `mesh` alone.
+fn solve_on<D: Derivatives>(
     ocp: &Ocp<D>,
     mesh: &Mesh,
     guess: &Guess,
@@ -192,5 +236,6 @@ pub fn solve<D: Derivatives>(
         final_costate,
         segments,
         jacobian_nonzeros: tr.jac_rows.len(),
+        presolve: None,
     }
 }

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
 use crate::multipliers::least_squares_multipliers;
+use crate::presolve::Presolve;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::transcription::{Evaluation, Transcription};
@@ -53,6 +54,9 @@ pub struct Settings {
     /// have something better to do with a stalled run (a mesh ladder tries
     /// the next mesh). `None`: run to the iteration limit.
     pub stall_window: Option<usize>,
+    /// Solve first on a coarser mesh and start from its solution (grid
+    /// sequencing, [`crate::presolve`]). `None`: start from the guess.
+    pub presolve: Option<Presolve>,
 }
 
 /// Tight subproblem tolerance relative to the SQP tolerance (0.01 cost
@@ -109,6 +113,7 @@ impl Default for Settings {
             inexact_subproblems: true,
             hessian: HessianModel::default(),
             stall_window: None,
+            presolve: None,
         }
     }
 }
@@ -216,6 +221,18 @@ pub struct Timing {
     pub line_search: f64,
     /// Everything.
     pub total: f64,
+}
+
+impl Timing {
+    /// Add another run's times (a presolve's) to these.
+    pub fn add(&mut self, other: &Timing) {
+        self.derivatives += other.derivatives;
+        self.hessian += other.hessian;
+        self.assembly += other.assembly;
+        self.qp += other.qp;
+        self.line_search += other.line_search;
+        self.total += other.total;
+    }
 }
 
 /// Result of an SQP run.

@@ -2,7 +2,8 @@
 //! the dynamics on τ ∈ [0, 1]). Analytic: the cycloid through the target.
 
 use zpm_solver::{
-    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, Settings, Status, solve,
+    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Presolve, Scalar, Settings, Status,
+    solve,
 };
 
 const G: f64 = 9.81;
@@ -50,8 +51,7 @@ fn cycloid_time() -> f64 {
     phi * (r / G).sqrt()
 }
 
-#[test]
-fn minimum_time_is_the_cycloid() {
+fn problem() -> Ocp<AutoDiff<Brachistochrone, 5, 7>> {
     let mut ocp = Ocp::new(AutoDiff::<_, 5, 7>::new(Brachistochrone), 0.0, 1.0);
     ocp.initial_state = vec![Some(0.0), Some(0.0), Some(0.0)];
     ocp.final_state = vec![Some(XF), Some(YF), None];
@@ -63,11 +63,20 @@ fn minimum_time_is_the_cycloid() {
         lower: vec![-std::f64::consts::PI],
         upper: vec![std::f64::consts::PI],
     };
-    let guess = Guess {
+    ocp
+}
+
+fn guess() -> Guess {
+    Guess {
         state: Box::new(|t| vec![XF * t, YF * t, 4.0 * t]),
         control: Box::new(|_| vec![0.5]),
         params: vec![1.0],
-    };
+    }
+}
+
+#[test]
+fn minimum_time_is_the_cycloid() {
+    let (ocp, guess) = (problem(), guess());
     let t_star = cycloid_time();
     for mesh in [Mesh::uniform(1, 20), Mesh::uniform(4, 8)] {
         let sol = solve(&ocp, &mesh, &guess, &Settings::default());
@@ -80,4 +89,50 @@ fn minimum_time_is_the_cycloid() {
         );
         assert!(sol.iterations <= 30, "{} iterations", sol.iterations);
     }
+}
+
+/// Grid sequencing reaches the same optimum: the coarse solve (6 points on
+/// 2 segments, KKT 1e-6) is converged and used, its time is counted, and
+/// from it the 8 × 8 mesh needs fewer SQP iterations than from the rough
+/// guess (the coarse cycloid is within its discretisation error of the
+/// fine one, the straight-line guess is not).
+#[test]
+fn presolve_reaches_the_cycloid_in_fewer_fine_iterations() {
+    let (ocp, guess) = (problem(), guess());
+    let t_star = cycloid_time();
+    let mesh = Mesh::uniform(8, 8);
+    let direct = solve(&ocp, &mesh, &guess, &Settings::default());
+    let settings = Settings {
+        presolve: Presolve::for_mesh(&mesh),
+        ..Settings::default()
+    };
+    assert_eq!(
+        settings.presolve.as_ref().map(|p| p.mesh.nodes.clone()),
+        Some(vec![6, 6])
+    );
+    let sol = solve(&ocp, &mesh, &guess, &settings);
+    assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
+    assert!((sol.params[0] - t_star).abs() < 1e-8 * t_star);
+    let pre = sol.presolve.as_ref().expect("a presolve record");
+    assert_eq!(pre.status, Status::Converged);
+    assert!(pre.used && pre.iterations > 0);
+    assert!(sol.timing.total >= pre.time_s);
+    assert!(
+        sol.iterations < direct.iterations,
+        "{} fine iterations after the presolve, {} without",
+        sol.iterations,
+        direct.iterations
+    );
+    assert!(direct.presolve.is_none());
+}
+
+#[test]
+fn coarse_mesh_is_a_quarter_of_the_segments_at_six_points() {
+    let coarse = |k, n| Presolve::coarse_mesh(&Mesh::uniform(k, n)).map(|m| m.nodes);
+    assert_eq!(coarse(8, 5), Some(vec![6, 6]));
+    assert_eq!(coarse(32, 10), Some(vec![6; 8]));
+    assert_eq!(coarse(1, 40), Some(vec![6]));
+    // Not smaller than the mesh itself: no presolve.
+    assert_eq!(coarse(1, 6), None);
+    assert_eq!(coarse(4, 1), None);
 }

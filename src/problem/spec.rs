@@ -307,6 +307,11 @@ pub struct SolverSpec {
     /// Curvature of the SQP subproblem Hessian; default `objective`.
     #[serde(default)]
     pub hessian: HessianSpec,
+    /// Grid sequencing: solve first on a quarter of the segments with six
+    /// points each (KKT tolerance 1e-6) and start the mesh from that
+    /// solution (`zpm_solver::presolve`); default false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub presolve: bool,
 }
 
 /// `solver.hessian`: which curvature the SQP subproblems carry.
@@ -336,6 +341,7 @@ impl Default for SolverSpec {
             tolerance: default_tolerance(),
             max_iterations: default_max_iterations(),
             hessian: HessianSpec::default(),
+            presolve: false,
         }
     }
 }
