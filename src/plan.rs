@@ -268,6 +268,7 @@ pub fn settings(p: &Problem, verbose: bool) -> Settings {
         tolerance: p.solver.tolerance,
         max_iterations: p.solver.max_iterations,
         verbose,
+        kkt_refinement: p.solver.kkt_refinement,
         hessian: match p.solver.hessian {
             crate::problem::HessianSpec::Objective => zpm_solver::HessianModel::Objective,
             crate::problem::HessianSpec::Lagrangian => zpm_solver::HessianModel::Lagrangian,

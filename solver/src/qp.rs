@@ -81,6 +81,8 @@ pub struct QpBackend {
     clarabel_cones: Vec<SupportedConeT<f64>>,
     kkt: KktSolver,
     tolerance: f64,
+    /// Clarabel's iterative refinement of its KKT solves.
+    refinement: bool,
     solver: Option<DefaultSolver<f64>>,
     /// Stored P values (CSC order).
     pub p_nz: Vec<f64>,
@@ -184,6 +186,7 @@ impl QpBackend {
             clarabel_cones,
             kkt,
             tolerance,
+            refinement: true,
             solver: None,
         }
     }
@@ -274,8 +277,25 @@ impl QpBackend {
             .tol_feas(tol)
             .tol_ktratio(tol.max(1e-10))
             .max_iter(400)
+            .iterative_refinement_enable(self.refinement)
             .build()
             .unwrap_or_default()
+    }
+
+    /// Switch Clarabel's iterative refinement of its KKT solves on or off
+    /// for the next solves (a settings update, which keeps the symbolic
+    /// factorisation).
+    pub fn set_refinement(&mut self, on: bool) {
+        if on == self.refinement {
+            return;
+        }
+        self.refinement = on;
+        let settings = self.settings();
+        if let Some(s) = self.solver.as_mut()
+            && s.update_settings(settings).is_err()
+        {
+            self.solver = None;
+        }
     }
 
     /// The interior-point tolerance of the next solves.

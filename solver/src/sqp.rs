@@ -24,6 +24,11 @@ pub struct Settings {
     pub verbose: bool,
     /// Clarabel's KKT factorisation.
     pub kkt_solver: KktSolver,
+    /// Clarabel's iterative refinement of its KKT solves. Off, each
+    /// interior-point iteration costs ≈ 30 % less (its triangular solves
+    /// and mat-vecs are ≈ 29 % of a 40/8 ZPM solve) at the same
+    /// interior-point iteration counts on most ZPM meshes (README).
+    pub kkt_refinement: bool,
     /// Armijo constant η of the line search.
     pub armijo: f64,
     /// Smallest step length before the line search fails.
@@ -96,6 +101,7 @@ impl Default for Settings {
             max_iterations: 200,
             verbose: false,
             kkt_solver: KktSolver::Qdldl,
+            kkt_refinement: true,
             armijo: 1e-4,
             min_step: 1e-10,
             // Well above Clarabel's static regularisation (1e-8), so that the
@@ -545,6 +551,7 @@ pub fn solve<D: Derivatives>(
         settings.kkt_solver,
         qp_tol,
     );
+    qp.set_refinement(settings.kkt_refinement);
     let mut elastic: Option<Elastic> = None;
     let mut correction = LeastSquaresCorrection::default();
     let mut lambda = vec![0.0; mcon];
@@ -628,13 +635,15 @@ pub fn solve<D: Derivatives>(
             // Inconsistent linearisation: restoration by the elastic subproblem.
             let clock = Instant::now();
             let el = elastic.get_or_insert_with(|| {
-                Elastic::new(
+                let mut el = Elastic::new(
                     tr,
                     &tr.hess_rows,
                     &tr.hess_cols,
                     settings.kkt_solver,
                     qp_tol,
-                )
+                );
+                el.qp.set_refinement(settings.kkt_refinement);
+                el
             });
             let rho_e = 1e3 * merit.rho.max(1.0);
             let Some((d, z, lin_viol, its)) = el.solve(&hess, q, &ev, &y, rho_e, prox) else {

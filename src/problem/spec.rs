@@ -312,6 +312,11 @@ pub struct SolverSpec {
     /// solution (`zpm_solver::presolve`); default false.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub presolve: bool,
+    /// Clarabel's iterative refinement of its KKT solves
+    /// (`zpm_solver::Settings::kkt_refinement`); default true. Off, each
+    /// subproblem costs ≈ 30 % less; measured in the README.
+    #[serde(default = "default_true", skip_serializing_if = "Clone::clone")]
+    pub kkt_refinement: bool,
 }
 
 /// `solver.hessian`: which curvature the SQP subproblems carry.
@@ -325,6 +330,10 @@ pub enum HessianSpec {
     Objective,
     /// The exact Lagrangian Hessian, node blocks eigenvalue-clipped.
     Lagrangian,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_tolerance() -> f64 {
@@ -342,6 +351,7 @@ impl Default for SolverSpec {
             max_iterations: default_max_iterations(),
             hessian: HessianSpec::default(),
             presolve: false,
+            kkt_refinement: true,
         }
     }
 }
