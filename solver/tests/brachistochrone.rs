@@ -136,3 +136,26 @@ fn coarse_mesh_is_a_quarter_of_the_segments_at_six_points() {
     assert_eq!(coarse(1, 6), None);
     assert_eq!(coarse(4, 1), None);
 }
+
+/// Without Clarabel's iterative refinement the subproblems are solved less
+/// exactly per interior-point step, but the SQP still reaches the cycloid
+/// to the same spectral accuracy on one and on four segments.
+#[test]
+fn without_kkt_refinement_the_optimum_is_the_cycloid() {
+    let (ocp, guess) = (problem(), guess());
+    let t_star = cycloid_time();
+    let settings = Settings {
+        kkt_refinement: false,
+        ..Settings::default()
+    };
+    for mesh in [Mesh::uniform(1, 20), Mesh::uniform(4, 8)] {
+        let sol = solve(&ocp, &mesh, &guess, &settings);
+        assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
+        assert!(
+            (sol.params[0] - t_star).abs() < 1e-8 * t_star,
+            "tf = {} vs {t_star}",
+            sol.params[0]
+        );
+        assert!(sol.iterations <= 30, "{} iterations", sol.iterations);
+    }
+}
