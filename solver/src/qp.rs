@@ -290,12 +290,7 @@ impl QpBackend {
             return;
         }
         self.refinement = on;
-        let settings = self.settings();
-        if let Some(s) = self.solver.as_mut()
-            && s.update_settings(settings).is_err()
-        {
-            self.solver = None;
-        }
+        self.update_settings();
     }
 
     /// The interior-point tolerance of the next solves.
@@ -311,6 +306,12 @@ impl QpBackend {
             return;
         }
         self.tolerance = tolerance;
+        self.update_settings();
+    }
+
+    /// Pass the current settings to a live Clarabel solver; one that
+    /// refuses them is rebuilt at the next solve.
+    fn update_settings(&mut self) {
         let settings = self.settings();
         if let Some(s) = self.solver.as_mut()
             && s.update_settings(settings).is_err()

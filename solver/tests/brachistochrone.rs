@@ -2,8 +2,8 @@
 //! the dynamics on τ ∈ [0, 1]). Analytic: the cycloid through the target.
 
 use zpm_solver::{
-    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Presolve, Scalar, Settings, Status,
-    solve,
+    AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Presolve, Scalar, Settings, Solution,
+    Status, solve,
 };
 
 const G: f64 = 9.81;
@@ -79,16 +79,20 @@ fn minimum_time_is_the_cycloid() {
     let (ocp, guess) = (problem(), guess());
     let t_star = cycloid_time();
     for mesh in [Mesh::uniform(1, 20), Mesh::uniform(4, 8)] {
-        let sol = solve(&ocp, &mesh, &guess, &Settings::default());
-        assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
-        // Smooth problem: spectral accuracy, far below 1e-8 at these N.
-        assert!(
-            (sol.params[0] - t_star).abs() < 1e-8 * t_star,
-            "tf = {} vs {t_star}",
-            sol.params[0]
-        );
-        assert!(sol.iterations <= 30, "{} iterations", sol.iterations);
+        assert_reaches_cycloid(&solve(&ocp, &mesh, &guess, &Settings::default()), t_star);
     }
+}
+
+/// Converged to the cycloid time within 1e-8 (smooth problem: spectral
+/// accuracy, far below 1e-8 at these N) in at most 30 SQP iterations.
+fn assert_reaches_cycloid(sol: &Solution, t_star: f64) {
+    assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
+    assert!(
+        (sol.params[0] - t_star).abs() < 1e-8 * t_star,
+        "tf = {} vs {t_star}",
+        sol.params[0]
+    );
+    assert!(sol.iterations <= 30, "{} iterations", sol.iterations);
 }
 
 /// Grid sequencing reaches the same optimum: the coarse solve (6 points on
@@ -149,13 +153,6 @@ fn without_kkt_refinement_the_optimum_is_the_cycloid() {
         ..Settings::default()
     };
     for mesh in [Mesh::uniform(1, 20), Mesh::uniform(4, 8)] {
-        let sol = solve(&ocp, &mesh, &guess, &settings);
-        assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
-        assert!(
-            (sol.params[0] - t_star).abs() < 1e-8 * t_star,
-            "tf = {} vs {t_star}",
-            sol.params[0]
-        );
-        assert!(sol.iterations <= 30, "{} iterations", sol.iterations);
+        assert_reaches_cycloid(&solve(&ocp, &mesh, &guess, &settings), t_star);
     }
 }

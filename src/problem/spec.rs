@@ -315,7 +315,7 @@ pub struct SolverSpec {
     /// Clarabel's iterative refinement of its KKT solves
     /// (`zpm_solver::Settings::kkt_refinement`); default true. Off, each
     /// subproblem costs ≈ 30 % less; measured in the README.
-    #[serde(default = "default_true", skip_serializing_if = "Clone::clone")]
+    #[serde(default = "default_true", skip_serializing_if = "is_true")]
     pub kkt_refinement: bool,
 }
 
@@ -334,6 +334,10 @@ pub enum HessianSpec {
 
 fn default_true() -> bool {
     true
+}
+
+fn is_true(v: &bool) -> bool {
+    *v
 }
 
 fn default_tolerance() -> f64 {
