@@ -25,15 +25,9 @@
 //! Activity is [`QpBackend::active_set`]'s: a row is active when its dual
 //! exceeds its slack.
 
-use faer::linalg::solvers::Solve;
-use faer::reborrow::Reborrow;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{MatMut, Side};
-
 use crate::problem::Derivatives;
 use crate::qp::QpBackend;
-use crate::sparse::Pattern;
+use crate::sparse::SpdSystem;
 use crate::transcription::Transcription;
 
 /// The subproblem at `y` and its solution, as the correction needs them.
@@ -68,16 +62,12 @@ enum Source {
 struct Structure {
     /// Active inequality rows and active cones (the cache key).
     key: (Vec<usize>, Vec<usize>),
-    /// Rows of A: constraint rows, then one per active cone.
-    m: usize,
     /// Each coefficient of A: its row, column and source.
     entries: Vec<(usize, usize, Source)>,
     /// Products `A[r1, c] A[r2, c] / M_c` as (entry, entry, column), in the
-    /// order of `pattern`'s triplets (the diagonal regularisation follows).
+    /// order of `system`'s triplets.
     pairs: Vec<(usize, usize, usize)>,
-    pattern: Pattern,
-    symbolic_matrix: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicLlt<usize>,
+    system: SpdSystem,
 }
 
 /// The least-squares correction with its cached structure.
@@ -159,22 +149,14 @@ impl LeastSquaresCorrection {
             }
         };
         let coef: Vec<f64> = st.entries.iter().map(|&(_, _, s)| value(s)).collect();
-        let mut triplet_values: Vec<f64> = st
+        let products: Vec<f64> = st
             .pairs
             .iter()
             .map(|&(e1, e2, c)| coef[e1] * coef[e2] * inv[c])
             .collect();
-        let scale = triplet_values
-            .iter()
-            .fold(0.0f64, |a, v| a.max(v.abs()))
-            .max(f64::MIN_POSITIVE);
-        triplet_values.extend(std::iter::repeat_n(1e-12 * scale, st.m));
-        let mut values = vec![0.0; st.pattern.nnz()];
-        st.pattern.fill(&triplet_values, &mut values);
-        let matrix = SparseColMatRef::new(st.symbolic_matrix.rb(), &values);
-        let llt = Llt::try_new_with_symbolic(st.symbolic.clone(), matrix, Side::Upper).ok()?;
         let mut w = residual;
-        llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut w, st.m, 1));
+        st.system
+            .solve_in_place(&products, 1e-12, f64::MIN_POSITIVE, &mut w)?;
         // δ = −M⁻¹ Aᵀ w.
         let mut delta = vec![0.0; n];
         for (&(r, c, _), a) in st.entries.iter().zip(&coef) {
@@ -234,26 +216,12 @@ impl Structure {
                 }
             }
         }
-        rows.extend(0..m);
-        cols.extend(0..m);
-        let pattern = Pattern::new(m, m, &rows, &cols);
-        // Pattern's columns hold sorted, distinct rows: a valid symbolic matrix.
-        let symbolic_matrix = SymbolicSparseColMat::new_checked(
-            m,
-            m,
-            pattern.colptr.clone(),
-            None,
-            pattern.rowval.clone(),
-        );
-        let symbolic = SymbolicLlt::try_new(symbolic_matrix.rb(), Side::Upper).ok()?;
+        let system = SpdSystem::new(m, rows, cols)?;
         Some(Self {
             key,
-            m,
             entries,
             pairs,
-            pattern,
-            symbolic_matrix,
-            symbolic,
+            system,
         })
     }
 }

@@ -1,53 +1,93 @@
-//! Least-squares multiplier estimates with faer's sparse Cholesky.
+//! Least-squares equality multipliers with faer's sparse Cholesky.
 //!
-//! At the initial guess the equality multipliers that best satisfy
-//! stationarity, `λ = argmin ‖∇f + J_Eᵀ λ‖₂`, solve the normal equations
-//! `(J_E J_Eᵀ + δ I) λ = −J_E ∇f`. Starting the SQP from them gives its
-//! first Hessian the constraint curvature that zero multipliers would miss.
-
-use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{MatMut, Side};
+//! The equality multipliers that best satisfy stationarity given the rest
+//! of the Lagrangian gradient `r`, `Δλ = argmin ‖r + J_Eᵀ Δλ‖₂`, solve the
+//! normal equations `(J_E J_Eᵀ + δ I) Δλ = −J_E r`. With `r = ∇f` at the
+//! initial guess they start the SQP, so that its first Hessian has the
+//! constraint curvature zero multipliers would miss; with `r = ∇f + Aᵀz`
+//! at the end of a step they refit the step's multipliers for the
+//! convergence test at the new point. The pattern of `J_E J_Eᵀ` is fixed,
+//! so it and its symbolic factorisation are built once.
 
 use crate::problem::Derivatives;
+use crate::sparse::SpdSystem;
 use crate::transcription::{Evaluation, Transcription};
 
-/// `λ_E` at `ev` (equality rows only); `None` if the factorisation fails.
+/// `J_E J_Eᵀ` on the transcription's fixed Jacobian pattern, with its
+/// symbolic Cholesky factorisation.
+pub struct EqualityFit {
+    /// Equality rows.
+    m: usize,
+    /// Jacobian triplets of the equality rows: (triplet, row, column).
+    entries: Vec<(usize, usize, usize)>,
+    /// Products `J[r1, c] J[r2, c]` as triplet pairs, in `system`'s
+    /// triplet order.
+    pairs: Vec<(usize, usize)>,
+    system: SpdSystem,
+}
+
+impl EqualityFit {
+    /// The structure for `tr`'s equality rows; `None` if the symbolic
+    /// factorisation fails.
+    pub fn new<D: Derivatives>(tr: &Transcription<'_, D>) -> Option<Self> {
+        let m = tr.m_eq;
+        let mut by_col: Vec<Vec<usize>> = vec![Vec::new(); tr.n];
+        let mut entries = Vec::new();
+        for (k, (&r, &c)) in tr.jac_rows.iter().zip(&tr.jac_cols).enumerate() {
+            if r < m {
+                by_col[c].push(entries.len());
+                entries.push((k, r, c));
+            }
+        }
+        let (mut rows, mut cols, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+        for col in &by_col {
+            for &e1 in col {
+                for &e2 in col {
+                    let (r1, r2) = (entries[e1].1, entries[e2].1);
+                    if r1 <= r2 {
+                        rows.push(r1);
+                        cols.push(r2);
+                        pairs.push((entries[e1].0, entries[e2].0));
+                    }
+                }
+            }
+        }
+        Some(Self {
+            m,
+            entries,
+            pairs,
+            system: SpdSystem::new(m, rows, cols)?,
+        })
+    }
+
+    /// `argmin_Δλ ‖r + J_Eᵀ Δλ‖₂` for the Jacobian values `jacobian`
+    /// (transcription triplet order); `None` if the factorisation fails
+    /// or the result is not finite.
+    pub fn fit(&self, jacobian: &[f64], r: &[f64]) -> Option<Vec<f64>> {
+        let m = self.m;
+        if m == 0 {
+            return Some(Vec::new());
+        }
+        let mut rhs = vec![0.0; m];
+        for &(k, row, c) in &self.entries {
+            rhs[row] -= jacobian[k] * r[c];
+        }
+        let products: Vec<f64> = self
+            .pairs
+            .iter()
+            .map(|&(k1, k2)| jacobian[k1] * jacobian[k2])
+            .collect();
+        self.system
+            .solve_in_place(&products, 1e-10, 1.0, &mut rhs)?;
+        rhs.iter().all(|v| v.is_finite()).then_some(rhs)
+    }
+}
+
+/// `λ_E = argmin ‖∇f + J_Eᵀ λ‖₂` at `ev` (equality rows only); `None` if
+/// the factorisation fails.
 pub fn least_squares_multipliers<D: Derivatives>(
     tr: &Transcription<'_, D>,
     ev: &Evaluation,
 ) -> Option<Vec<f64>> {
-    let m = tr.m_eq;
-    if m == 0 {
-        return Some(Vec::new());
-    }
-    // Group the equality triplets by column: JJᵀ[r1, r2] = Σ_c J[r1, c] J[r2, c].
-    let mut by_col: Vec<Vec<(usize, f64)>> = vec![Vec::new(); tr.n];
-    let mut jg = vec![0.0; m];
-    for (k, &r) in tr.jac_rows.iter().enumerate() {
-        if r < m {
-            let c = tr.jac_cols[k];
-            by_col[c].push((r, ev.jacobian[k]));
-            jg[r] -= ev.jacobian[k] * ev.gradient[c];
-        }
-    }
-    let mut trips = Vec::new();
-    for col in &by_col {
-        for &(r1, v1) in col {
-            for &(r2, v2) in col {
-                if r1 <= r2 {
-                    trips.push(Triplet::new(r1, r2, v1 * v2));
-                }
-            }
-        }
-    }
-    let scale = trips
-        .iter()
-        .fold(0.0f64, |a, t| a.max(t.val.abs()))
-        .max(1.0);
-    trips.extend((0..m).map(|i| Triplet::new(i, i, 1e-10 * scale)));
-    let jjt = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips).ok()?;
-    let llt = jjt.sp_cholesky(Side::Upper).ok()?;
-    llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut jg, m, 1));
-    jg.iter().all(|v| v.is_finite()).then_some(jg)
+    EqualityFit::new(tr)?.fit(&ev.jacobian, &ev.gradient)
 }

@@ -1,5 +1,13 @@
 //! Fixed sparsity patterns: triplets mapped once to compressed-column
-//! storage, then refilled every iteration without re-sorting.
+//! storage, then refilled every iteration without re-sorting; and
+//! symmetric positive definite systems on such a pattern, whose symbolic
+//! Cholesky factorisation (faer) is kept across numeric ones.
+
+use faer::linalg::solvers::Solve;
+use faer::reborrow::Reborrow;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{MatMut, Side};
 
 /// A compressed-column pattern built from a triplet list, with the position
 /// of every triplet in the value array (duplicates share a position and are
@@ -81,5 +89,65 @@ impl Pattern {
                 y[self.rowval[p]] += nzval[p] * x[c];
             }
         }
+    }
+}
+
+/// An `m × m` symmetric positive definite system on a fixed pattern (its
+/// upper triangle from triplets, plus the full diagonal for a
+/// regularisation), with the symbolic Cholesky factorisation built once.
+pub struct SpdSystem {
+    m: usize,
+    pattern: Pattern,
+    symbolic_matrix: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicLlt<usize>,
+}
+
+impl SpdSystem {
+    /// The system with upper-triangle triplets `(rows[k], cols[k])`,
+    /// `rows[k] ≤ cols[k]`; `None` if the symbolic factorisation fails.
+    pub fn new(m: usize, mut rows: Vec<usize>, mut cols: Vec<usize>) -> Option<Self> {
+        rows.extend(0..m);
+        cols.extend(0..m);
+        let pattern = Pattern::new(m, m, &rows, &cols);
+        // Pattern's columns hold sorted, distinct rows: a valid symbolic matrix.
+        let symbolic_matrix = SymbolicSparseColMat::new_checked(
+            m,
+            m,
+            pattern.colptr.clone(),
+            None,
+            pattern.rowval.clone(),
+        );
+        let symbolic = SymbolicLlt::try_new(symbolic_matrix.rb(), Side::Upper).ok()?;
+        Some(Self {
+            m,
+            pattern,
+            symbolic_matrix,
+            symbolic,
+        })
+    }
+
+    /// Solve `(S + δ I) x = rhs` in place, where `S` sums `triplet_values`
+    /// (in the order of the triplets given to [`SpdSystem::new`]) and
+    /// `δ = relative · max(max |value|, floor)`; `None` if the numeric
+    /// factorisation fails.
+    pub fn solve_in_place(
+        &self,
+        triplet_values: &[f64],
+        relative: f64,
+        floor: f64,
+        rhs: &mut [f64],
+    ) -> Option<()> {
+        let scale = triplet_values
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()))
+            .max(floor);
+        let mut all = triplet_values.to_vec();
+        all.extend(std::iter::repeat_n(relative * scale, self.m));
+        let mut values = vec![0.0; self.pattern.nnz()];
+        self.pattern.fill(&all, &mut values);
+        let matrix = SparseColMatRef::new(self.symbolic_matrix.rb(), &values);
+        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper).ok()?;
+        llt.solve_in_place(MatMut::from_column_major_slice_mut(rhs, self.m, 1));
+        Some(())
     }
 }

@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
-use crate::multipliers::least_squares_multipliers;
+use crate::multipliers::{EqualityFit, least_squares_multipliers};
 use crate::presolve::Presolve;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
@@ -566,6 +566,12 @@ pub fn solve<D: Derivatives>(
     let mut last_kkt = f64::INFINITY;
     // Consecutive restoration steps that reduced the ℓ1 violation by < 0.1 %.
     let mut restoration_stall = 0;
+    // The last subproblem's full dual vector (constraint, bound and cone
+    // rows), kept to test convergence at the point its step reached.
+    let mut z_step: Option<Vec<f64>> = None;
+    // Built at the first convergence test that needs it (`None` inside:
+    // the symbolic factorisation failed).
+    let mut fit: Option<Option<EqualityFit>> = None;
     if settings.verbose {
         eprintln!(
             "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9}",
@@ -619,6 +625,29 @@ pub fn solve<D: Derivatives>(
                 &tr.upper,
             );
             run.timing.assembly += clock.elapsed().as_secs_f64();
+            // Convergence at the point the last step reached, with that
+            // step's subproblem multipliers (equality ones refitted by least
+            // squares): a KKT residual of the problem itself at (y, z), so
+            // no further subproblem is needed to confirm it.
+            if let Some(zs) = z_step.take()
+                && let Some((kkt, zc)) =
+                    converged_at_step(tr, &mut fit, &qp, &ev, zs, viol_inf, settings)
+            {
+                run.residuals = kkt;
+                let entry = IterationLog {
+                    iteration: iter,
+                    objective: ev.objective,
+                    constraint_violation: viol_inf,
+                    kkt: kkt.max(),
+                    step_norm: 0.0,
+                    step_length: 0.0,
+                    qp_iterations: 0,
+                    milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                };
+                run.record(entry, settings.verbose);
+                lambda.copy_from_slice(&zc[..mcon]);
+                return run.finish(Status::Converged, iter - 1, y, lambda, ev.objective);
+            }
             let clock = Instant::now();
             let sol = qp.solve();
             run.timing.qp += clock.elapsed().as_secs_f64();
@@ -865,6 +894,7 @@ pub fn solve<D: Derivatives>(
         );
         y = y_new;
         lambda.copy_from_slice(&z[..mcon]);
+        z_step = Some(z);
         let clock = Instant::now();
         ev = tr.evaluate(&y, true);
         run.timing.derivatives += clock.elapsed().as_secs_f64();
@@ -902,6 +932,43 @@ fn stalled(log: &[IterationLog], window: usize) -> bool {
         .filter(|k| k.is_finite())
         .fold(f64::INFINITY, f64::min);
     then.is_finite() && best > 0.5 * then
+}
+
+/// The KKT residuals at the loaded point `y` with the previous step's
+/// subproblem duals `z`, their equality part refitted by least squares
+/// (`argmin ‖∇f + Aᵀz‖₂` over the free-signed equality multipliers, the
+/// bound and cone duals kept): `Some` with the residuals and the multipliers
+/// when they meet the tolerance. Without the refit, the step's stationarity
+/// error `(H − P) d` — the constraint curvature the subproblem Hessian
+/// leaves out — stays in the residual (yaw 90° 40/8 near its solution:
+/// 2e-6 before, 4e-9 after). The refit (one sparse Cholesky of `J_E J_Eᵀ`)
+/// is only tried when feasibility and complementarity already pass.
+fn converged_at_step<D: Derivatives>(
+    tr: &Transcription<'_, D>,
+    fit: &mut Option<Option<EqualityFit>>,
+    qp: &QpBackend,
+    ev: &Evaluation,
+    mut z: Vec<f64>,
+    feasibility: f64,
+    settings: &Settings,
+) -> Option<(Residuals, Vec<f64>)> {
+    let tol = settings.tolerance;
+    let first = kkt_residuals(qp, &ev.gradient, &z, feasibility);
+    if first.feasibility > tol || first.complementarity > tol {
+        return None;
+    }
+    if first.stationarity > tol {
+        let r = qp.lagrangian_gradient(&ev.gradient, &z);
+        let dl = fit
+            .get_or_insert_with(|| EqualityFit::new(tr))
+            .as_ref()?
+            .fit(&ev.jacobian, &r)?;
+        for (zi, di) in z.iter_mut().zip(&dl) {
+            *zi += di;
+        }
+    }
+    let kkt = kkt_residuals(qp, &ev.gradient, &z, feasibility);
+    (kkt.max() <= tol).then_some((kkt, z))
 }
 
 /// Scaled KKT residuals at the current point with the subproblem's

@@ -122,3 +122,24 @@ fn error_falls_exponentially_with_n() {
     }
     assert!(errors[errors.len() - 1] < 1e-8, "{errors:?}");
 }
+
+/// On a linear-quadratic problem the first subproblem is the problem
+/// itself: solved tightly and without proximal damping, its step lands on
+/// the optimum, and convergence is confirmed there with that step's
+/// multipliers (refitted), without a second subproblem.
+#[test]
+fn converges_after_one_tightly_solved_subproblem() {
+    let j_star = 0.5 * riccati(0.0) * X0 * X0;
+    let settings = Settings {
+        inexact_subproblems: false,
+        proximal: 0.0,
+        ..Settings::default()
+    };
+    let sol = solve(&problem(), &Mesh::uniform(2, 12), &guess(), &settings);
+    assert_eq!(sol.status, Status::Converged);
+    assert_eq!(sol.iterations, 1, "{:?}", sol.log);
+    let last = sol.log.last().expect("a convergence test is logged");
+    assert_eq!(last.qp_iterations, 0);
+    assert!(last.kkt <= settings.tolerance, "{last:?}");
+    assert!((sol.objective - j_star).abs() < 1e-9 * j_star);
+}
