@@ -313,9 +313,10 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub presolve: bool,
     /// Clarabel's iterative refinement of its KKT solves
-    /// (`zpm_solver::Settings::kkt_refinement`); default true. Off, each
-    /// subproblem costs ≈ 30 % less; measured in the README.
-    #[serde(default = "default_true", skip_serializing_if = "is_true")]
+    /// (`zpm_solver::Settings::kkt_refinement`); default false: off, each
+    /// subproblem costs ≈ 20–30 % less and `reproduce` gives the same
+    /// statuses and peaks (measured in the README).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub kkt_refinement: bool,
 }
 
@@ -330,14 +331,6 @@ pub enum HessianSpec {
     Objective,
     /// The exact Lagrangian Hessian, node blocks eigenvalue-clipped.
     Lagrangian,
-}
-
-fn default_true() -> bool {
-    true
-}
-
-fn is_true(v: &bool) -> bool {
-    *v
 }
 
 fn default_tolerance() -> f64 {
@@ -355,7 +348,7 @@ impl Default for SolverSpec {
             max_iterations: default_max_iterations(),
             hessian: HessianSpec::default(),
             presolve: false,
-            kkt_refinement: true,
+            kkt_refinement: false,
         }
     }
 }
