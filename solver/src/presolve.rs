@@ -7,7 +7,7 @@
 //! the solution, where an iteration on a small mesh costs what one on a
 //! large mesh costs times the size ratio; from the coarse solution the
 //! requested mesh needs few iterations (yaw 90° on 40 nodes and 8
-//! segments: 6 instead of 19 after 12 on 12 nodes and 2 segments). It is
+//! segments: 5 instead of 18 after 12 on 12 nodes and 2 segments). It is
 //! a choice, not a default: on problems whose SQP converges slowly near
 //! the solution it saves nothing, and a coarse mesh can lead to another
 //! local optimum (both measured; see the README).
