@@ -262,6 +262,10 @@ pub fn guess(p: &Problem, units: &Units, kind: GuessKind) -> Guess {
     }
 }
 
+/// KKT residual below which `solver.newton` starts the active-set Newton
+/// steps (`zpm_solver::Settings::newton_kkt`).
+pub const NEWTON_KKT: f64 = 1e-3;
+
 /// SQP settings from the problem file's `solver` section.
 pub fn settings(p: &Problem, verbose: bool) -> Settings {
     Settings {
@@ -269,6 +273,7 @@ pub fn settings(p: &Problem, verbose: bool) -> Settings {
         max_iterations: p.solver.max_iterations,
         verbose,
         kkt_refinement: p.solver.kkt_refinement,
+        newton_kkt: p.solver.newton.then_some(NEWTON_KKT),
         hessian: match p.solver.hessian {
             crate::problem::HessianSpec::Objective => zpm_solver::HessianModel::Objective,
             crate::problem::HessianSpec::Lagrangian => zpm_solver::HessianModel::Lagrangian,

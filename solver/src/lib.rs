@@ -9,7 +9,8 @@
 //! - the transcription: [`lg`] (points, weights, differentiation matrix)
 //!   and [`transcription`] (the sparse NLP on a multi-segment mesh);
 //! - the algorithm: [`sqp`] (merit, line search, termination, status),
-//!   [`correction`] (least-squares second-order corrections) and
+//!   [`correction`] (least-squares second-order corrections),
+//!   [`newton`] (the active-set Newton step near a solution) and
 //!   [`presolve`] (grid sequencing from a coarse mesh);
 //! - the subproblem backend: [`qp`] (Clarabel with data updates).
 //!
@@ -24,6 +25,7 @@ pub mod autodiff;
 pub mod correction;
 pub mod lg;
 pub mod multipliers;
+pub mod newton;
 pub mod presolve;
 pub mod problem;
 pub mod qp;

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
 use crate::multipliers::{EqualityFit, least_squares_multipliers};
+use crate::newton::{NewtonFailure, NewtonStep, newton_step};
 use crate::presolve::Presolve;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
@@ -62,6 +63,14 @@ pub struct Settings {
     /// Solve first on a coarser mesh and start from its solution (grid
     /// sequencing, [`crate::presolve`]). `None`: start from the guess.
     pub presolve: Option<Presolve>,
+    /// Take active-set Newton steps ([`crate::newton`]) once a subproblem
+    /// with a KKT residual below this holds the same cones as the one
+    /// before it and no inequality or bound; back to the conic subproblem
+    /// when a step fails, and no other Newton step until the KKT residual
+    /// is ten times smaller. `None` (the default): conic subproblems only.
+    /// Measured in the README: fewer iterations on some ZPM problems, but
+    /// each step (exact Hessian, sparse LU) costs about two subproblems.
+    pub newton_kkt: Option<f64>,
 }
 
 /// Tight subproblem tolerance relative to the SQP tolerance (0.01 cost
@@ -120,6 +129,7 @@ impl Default for Settings {
             hessian: HessianModel::default(),
             stall_window: None,
             presolve: None,
+            newton_kkt: None,
         }
     }
 }
@@ -335,6 +345,22 @@ struct Acceptance {
 }
 
 impl Acceptance {
+    /// The test for a step from a point with violation `viol_inf`,
+    /// objective `objective` and merit `phi0`, along which the objective's
+    /// directional derivative is `gd`: rounding-level changes (1e-13 of the
+    /// merit) are noise, points feasible to 0.1 × tolerance are judged by
+    /// the objective.
+    fn new(viol_inf: f64, objective: f64, gd: f64, phi0: f64, settings: &Settings) -> Self {
+        Self {
+            viol_inf,
+            objective,
+            gd,
+            armijo: settings.armijo,
+            feasible: 0.1 * settings.tolerance,
+            noise: 1e-13 * phi0.abs().max(1.0),
+        }
+    }
+
     /// Sufficient merit decrease to `target`, or — feasible at both ends,
     /// where the ℓ1 sum of tiny residuals times the penalty can exceed the
     /// objective's decrease — a sufficient decrease of the objective alone,
@@ -572,6 +598,13 @@ pub fn solve<D: Derivatives>(
     // Built at the first convergence test that needs it (`None` inside:
     // the symbolic factorisation failed).
     let mut fit: Option<Option<EqualityFit>> = None;
+    // The cones held by the last subproblem, and the held cones with their
+    // multipliers while Newton steps are taken.
+    let mut last_held: Option<Vec<usize>> = None;
+    let mut newton_set: Option<(Vec<usize>, Vec<f64>)> = None;
+    // After a failed Newton step, no other until the KKT residual is ten
+    // times smaller than it was then.
+    let mut newton_below = f64::INFINITY;
     if settings.verbose {
         eprintln!(
             "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9}",
@@ -582,7 +615,7 @@ pub fn solve<D: Derivatives>(
         return run.finish(Status::NumericalError, 0, y, lambda, ev.objective);
     }
 
-    for iter in 1..=settings.max_iterations {
+    'sqp: for iter in 1..=settings.max_iterations {
         if settings.stall_window.is_some_and(|w| stalled(&run.log, w)) {
             return run.finish(Status::Stalled, iter - 1, y, lambda, ev.objective);
         }
@@ -647,6 +680,43 @@ pub fn solve<D: Derivatives>(
                 run.record(entry, settings.verbose);
                 lambda.copy_from_slice(&zc[..mcon]);
                 return run.finish(Status::Converged, iter - 1, y, lambda, ev.objective);
+            }
+            if retries == 0
+                && let Some((held, mu)) = newton_set.take()
+            {
+                let clock = Instant::now();
+                let taken =
+                    newton_iteration(tr, &ev, &y, &lambda, &held, &mu, &mut merit, settings);
+                run.timing.line_search += clock.elapsed().as_secs_f64();
+                if taken.is_none() {
+                    newton_below = 0.1 * last_kkt;
+                }
+                if let Some((y_new, step, held)) = taken {
+                    run.record(
+                        IterationLog {
+                            iteration: iter,
+                            objective: ev.objective,
+                            constraint_violation: viol_inf,
+                            kkt: f64::NAN,
+                            step_norm: inf_norm(&step.d),
+                            step_length: 1.0,
+                            qp_iterations: 0,
+                            milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                        },
+                        settings.verbose,
+                    );
+                    y = y_new;
+                    lambda[..tr.m_eq].copy_from_slice(&step.lambda);
+                    z_step = Some(newton_duals(&qp, tr, &y, &step.lambda, &held, &step.mu));
+                    newton_set = Some((held, step.mu));
+                    let clock = Instant::now();
+                    ev = tr.evaluate(&y, true);
+                    run.timing.derivatives += clock.elapsed().as_secs_f64();
+                    if !all_finite(&ev) {
+                        return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
+                    }
+                    continue 'sqp;
+                }
             }
             let clock = Instant::now();
             let sol = qp.solve();
@@ -762,6 +832,22 @@ pub fn solve<D: Derivatives>(
         run.residuals = kkt;
         let step_norm = inf_norm(&d);
         last_kkt = run.residuals.max();
+        // Newton steps from the next iteration when this subproblem holds
+        // the cones the last one held, and no inequality or bound.
+        let active = qp.active_set(&d, &z);
+        let held: Vec<usize> = (0..active.cones.len())
+            .filter(|&i| active.cones[i])
+            .collect();
+        let newton_next = settings
+            .newton_kkt
+            .is_some_and(|t| last_kkt < t.min(newton_below))
+            && !active.rows.iter().any(|&a| a)
+            && last_held.as_ref() == Some(&held);
+        last_held = Some(held.clone());
+        let held_mu: Vec<f64> = {
+            let blocks = qp.cone_blocks();
+            held.iter().map(|&i| z[blocks[i].start]).collect()
+        };
         if tight && run.residuals.max() <= settings.tolerance {
             let entry = IterationLog {
                 iteration: iter,
@@ -789,19 +875,12 @@ pub fn solve<D: Derivatives>(
 
         // Line search on the merit function.
         let clock = Instant::now();
-        // Merit changes at the level of rounding are not evidence against a step.
-        let noise = 1e-13 * phi0.abs().max(1.0);
+        // Merit changes at the level of rounding are not evidence against
+        // a step; points on the line count as feasible at 0.1 × tolerance.
+        let acceptance = Acceptance::new(viol_inf, ev.objective, gd, phi0, settings);
+        let noise = acceptance.noise;
         // A corrected point is judged as a full step.
         let corrected_target = phi0 + settings.armijo * dphi.min(0.0) + noise;
-        // Points on the line count as feasible at 0.1 × tolerance.
-        let acceptance = Acceptance {
-            viol_inf,
-            objective: ev.objective,
-            gd,
-            armijo: settings.armijo,
-            feasible: 0.1 * settings.tolerance,
-            noise,
-        };
         // Corrected points only at the constraints' rounding level: judged by
         // the objective alone at tolerance level, they let the iterates drift
         // along the tolerance (yaw 180° over eight meshes: median 119 SQP
@@ -895,6 +974,9 @@ pub fn solve<D: Derivatives>(
         y = y_new;
         lambda.copy_from_slice(&z[..mcon]);
         z_step = Some(z);
+        if newton_next {
+            newton_set = Some((held, held_mu));
+        }
         let clock = Instant::now();
         ev = tr.evaluate(&y, true);
         run.timing.derivatives += clock.elapsed().as_secs_f64();
@@ -932,6 +1014,96 @@ fn stalled(log: &[IterationLog], window: usize) -> bool {
         .filter(|k| k.is_finite())
         .fold(f64::INFINITY, f64::min);
     then.is_finite() && best > 0.5 * then
+}
+
+/// One Newton iteration at `y` on the cones `held` with multipliers `mu`:
+/// the full step, or its second-order correction, if the merit accepts it
+/// (as a full subproblem step is judged). `None` sends the iteration back
+/// to the conic subproblem.
+#[allow(clippy::too_many_arguments)]
+fn newton_iteration<D: Derivatives>(
+    tr: &mut Transcription<'_, D>,
+    ev: &Evaluation,
+    y: &[f64],
+    lambda: &[f64],
+    held: &[usize],
+    mu: &[f64],
+    merit: &mut Merit,
+    settings: &Settings,
+) -> Option<(Vec<f64>, NewtonStep, Vec<usize>)> {
+    // Cones whose multipliers come out negative are released once (the
+    // weakly held ones at the ends of an arc), and the step recomputed.
+    let mut held = held.to_vec();
+    let mut step = newton_step(tr, ev, y, lambda, &held, mu);
+    if let Err(NewtonFailure::NegativeMultipliers(negative)) = &step {
+        let keep: Vec<usize> = (0..held.len()).filter(|i| !negative.contains(i)).collect();
+        let mu: Vec<f64> = keep.iter().map(|&i| mu[i]).collect();
+        held = keep.iter().map(|&i| held[i]).collect();
+        step = newton_step(tr, ev, y, lambda, &held, &mu);
+    }
+    let step = step.ok()?;
+    let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, y);
+    let zmax = inf_norm(&step.lambda).max(inf_norm(&step.mu));
+    if merit.rho < 1.1 * zmax {
+        merit.rho = 2.0 * zmax;
+    }
+    let phi0 = merit.value(ev.objective, viol_l1);
+    let gd: f64 = ev.gradient.iter().zip(&step.d).map(|(g, d)| g * d).sum();
+    let dphi = gd - merit.rho * viol_l1;
+    let acceptance = Acceptance::new(viol_inf, ev.objective, gd, phi0, settings);
+    let target = phi0 + settings.armijo * dphi.min(0.0) + acceptance.noise;
+    let trial: Vec<f64> = y.iter().zip(&step.d).map(|(a, b)| a + b).collect();
+    let te = tr.evaluate(&trial, false);
+    let (tv, tv_inf) = Merit::violation(tr, &te.constraints, &trial);
+    let on_line = Trial {
+        merit: merit.value(te.objective, tv),
+        objective: te.objective,
+        viol_inf: tv_inf,
+    };
+    if acceptance.accepts(&on_line, target, 1.0) {
+        return Some((trial, step, held));
+    }
+    // The second-order correction with the same factors.
+    let mut residual = te.constraints[..tr.m_eq].to_vec();
+    residual.extend(held.iter().map(|&c| {
+        let (vals, norm) = tr.cones[c].values(&trial);
+        norm - vals[0]
+    }));
+    let delta = step.correction(&residual)?;
+    let corrected: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
+    let at = merit.at(tr, &corrected);
+    acceptance
+        .accepts(&at, target, 1.0)
+        .then_some((corrected, step, held))
+}
+
+/// Subproblem-format duals (all rows of `qp`) for a Newton step's
+/// multipliers at `y`: the equality rows' `lambda`, zero on inequality and
+/// bound rows, and `μ (1, −v/‖v‖)` on each held cone's block (zero on the
+/// others), so that `∇f + Aᵀz` is the Lagrangian gradient with
+/// `μ (‖v‖ − t)`.
+fn newton_duals<D: Derivatives>(
+    qp: &QpBackend,
+    tr: &Transcription<'_, D>,
+    y: &[f64],
+    lambda: &[f64],
+    held: &[usize],
+    mu: &[f64],
+) -> Vec<f64> {
+    let mut z = vec![0.0; qp.rows()];
+    z[..lambda.len()].copy_from_slice(lambda);
+    let blocks = qp.cone_blocks();
+    for (&c, &m) in held.iter().zip(mu) {
+        let (vals, norm) = tr.cones[c].values(y);
+        let b = &blocks[c];
+        z[b.start] = m;
+        if norm > 0.0 {
+            for (k, r) in (b.start + 1..b.end).enumerate() {
+                z[r] = -m * vals[k + 1] / norm;
+            }
+        }
+    }
+    z
 }
 
 /// The KKT residuals at the loaded point `y` with the previous step's

@@ -130,6 +130,9 @@ pub struct Transcription<'a, D: Derivatives> {
     pub(crate) node_hess_groups: Vec<Vec<usize>>,
     /// The same for the endpoint variable.
     pub(crate) end_hess_groups: Vec<Vec<usize>>,
+    /// The groups of the full Lagrangian Hessian (node, endpoint): equal to
+    /// the above unless the pattern holds the objective's curvature only.
+    full_hess_groups: (Vec<Vec<usize>>, Vec<Vec<usize>>),
     pub(crate) fixed_initial: Vec<(usize, f64)>,
     pub(crate) fixed_final: Vec<(usize, f64)>,
     // Workspaces: node outputs and Jacobians, endpoint outputs and Jacobian.
@@ -232,6 +235,12 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         let nz = dims.nz();
         let (node_jac_mask, node_hess_groups, end_hess_groups) =
             probe_structure(ocp, &dims, objective_hessian_only);
+        let full_hess_groups = if objective_hessian_only {
+            let (_, node, end) = probe_structure(ocp, &dims, false);
+            (node, end)
+        } else {
+            (node_hess_groups.clone(), end_hess_groups.clone())
+        };
         let mut t = Self {
             ocp,
             dims,
@@ -255,6 +264,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             node_jac_mask,
             node_hess_groups,
             end_hess_groups,
+            full_hess_groups,
             fixed_initial,
             fixed_final,
             node_out: vec![0.0; n_nodes * no],
@@ -606,6 +616,16 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     }
 
     fn hessian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
+        self.pattern_of(&self.node_hess_groups, &self.end_hess_groups)
+    }
+
+    /// The upper-triangle pattern of node blocks `node_groups`, the endpoint
+    /// block `end_groups` and the diagonal.
+    fn pattern_of(
+        &self,
+        node_groups: &[Vec<usize>],
+        end_groups: &[Vec<usize>],
+    ) -> (Vec<usize>, Vec<usize>) {
         let (mut rows, mut cols) = (Vec::new(), Vec::new());
         let mut block = |cs: &[usize], groups: &[Vec<usize>]| {
             for g in groups {
@@ -620,10 +640,10 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         };
         for (s, seg) in self.segments.iter().enumerate() {
             for k in seg.node0..seg.node0 + seg.lg.len() {
-                block(&self.z_cols(s, k), &self.node_hess_groups);
+                block(&self.z_cols(s, k), node_groups);
             }
         }
-        block(&self.e_cols(), &self.end_hess_groups);
+        block(&self.e_cols(), end_groups);
         for i in 0..self.n {
             rows.push(i);
             cols.push(i);
@@ -636,10 +656,43 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     /// clipping each node block's and the endpoint block's eigenvalues at
     /// zero, plus `prox` on the diagonal. Values in the pattern's order.
     pub fn hessian(&mut self, y: &[f64], lambda: &[f64], prox: f64, convexify: bool) -> Vec<f64> {
+        let groups = (
+            std::mem::take(&mut self.node_hess_groups),
+            std::mem::take(&mut self.end_hess_groups),
+        );
+        let vals = self.hessian_values(y, lambda, prox, convexify, &groups);
+        (self.node_hess_groups, self.end_hess_groups) = groups;
+        vals
+    }
+
+    /// The exact (unconvexified) Lagrangian Hessian at `y` with multipliers
+    /// `lambda`, whatever curvature the subproblem pattern holds: upper
+    /// triangle triplets `(rows, cols, values)`, duplicates summed.
+    pub fn exact_hessian(
+        &mut self,
+        y: &[f64],
+        lambda: &[f64],
+    ) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+        let groups = std::mem::take(&mut self.full_hess_groups);
+        let (rows, cols) = self.pattern_of(&groups.0, &groups.1);
+        let vals = self.hessian_values(y, lambda, 0.0, false, &groups);
+        self.full_hess_groups = groups;
+        (rows, cols, vals)
+    }
+
+    fn hessian_values(
+        &mut self,
+        y: &[f64],
+        lambda: &[f64],
+        prox: f64,
+        convexify: bool,
+        groups: &(Vec<Vec<usize>>, Vec<Vec<usize>>),
+    ) -> Vec<f64> {
+        let (node_groups, end_groups) = (&groups.0, &groups.1);
         let d = self.dims;
         let (nx, nz, no, nze) = (d.nx, d.nz(), d.node_outputs(), d.nze());
         let sx = &self.ocp.scaling.x;
-        let mut vals = Vec::with_capacity(self.hess_rows.len());
+        let mut vals = Vec::new();
         let mut z = vec![0.0; nz.max(nze)];
         let mut w = vec![0.0; no.max(d.endpoint_outputs())];
         let mut h = vec![0.0; nz.max(nze) * nz.max(nze)];
@@ -663,7 +716,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                     t,
                     &z[..nz],
                     &w[..no],
-                    &self.node_hess_groups,
+                    node_groups,
                     &mut h[..nz * nz],
                 );
                 let cols = self.z_cols(s, k);
@@ -672,7 +725,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
                     &mut h[..nz * nz],
                     &cols,
                     &self.var_scale,
-                    &self.node_hess_groups,
+                    node_groups,
                     convexify,
                 );
             }
@@ -696,7 +749,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             &mut h[..nze * nze],
             &ec,
             &self.var_scale,
-            &self.end_hess_groups,
+            end_groups,
             convexify,
         );
         vals.extend(std::iter::repeat_n(prox, self.n));

@@ -31,10 +31,10 @@ impl OcpFunctions for Planar {
     }
 }
 
-#[test]
-fn minimum_time_is_two_sqrt_d() {
-    let target = [3.0, 4.0];
-    let d: f64 = 5.0;
+const TARGET: [f64; 2] = [3.0, 4.0];
+
+fn problem() -> Ocp<AutoDiff<Planar, 7, 9>> {
+    let target = TARGET;
     let mut ocp = Ocp::new(AutoDiff::<_, 7, 9>::new(Planar), 0.0, 1.0);
     ocp.initial_state = vec![Some(0.0); 4];
     ocp.final_state = vec![Some(target[0]), Some(target[1]), Some(0.0), Some(0.0)];
@@ -47,14 +47,47 @@ fn minimum_time_is_two_sqrt_d() {
         t: Affine::constant(1.0),
         v: vec![Affine::var(4), Affine::var(5)],
     }];
-    let guess = Guess {
+    ocp
+}
+
+fn guess() -> Guess {
+    let target = TARGET;
+    Guess {
         state: Box::new(move |t| vec![target[0] * t, target[1] * t, 0.0, 0.0]),
         control: Box::new(|_| vec![0.0, 0.0]),
         params: vec![3.0],
+    }
+}
+
+#[test]
+fn minimum_time_is_two_sqrt_d() {
+    assert_minimum_time(&Settings::default());
+}
+
+/// The active-set Newton phase (cones linearised with their curvature in
+/// the exact Lagrangian Hessian) reaches the same optimum, and takes over
+/// near it: some iterations are Newton steps (no interior-point iterations,
+/// full step).
+#[test]
+fn with_newton_steps_the_minimum_time_is_two_sqrt_d() {
+    let settings = Settings {
+        newton_kkt: Some(1e-3),
+        ..Settings::default()
     };
+    let log = assert_minimum_time(&settings);
+    let newton = log
+        .iter()
+        .filter(|e| e.qp_iterations == 0 && e.step_length == 1.0)
+        .count();
+    assert!(newton >= 1, "{log:?}");
+}
+
+/// Solve with `settings`, check `t_f = 2√d` and the active cone; the log.
+fn assert_minimum_time(settings: &Settings) -> Vec<zpm_solver::IterationLog> {
+    let d: f64 = 5.0;
     // Two segments split at the switch (τ = 1/2): the optimum is polynomial
     // on each, so the minimum time is reproduced to solver tolerance.
-    let sol = solve(&ocp, &Mesh::uniform(2, 6), &guess, &Settings::default());
+    let sol = solve(&problem(), &Mesh::uniform(2, 6), &guess(), settings);
     assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
     let t_star = 2.0 * d.sqrt();
     assert!(
@@ -69,4 +102,5 @@ fn minimum_time_is_two_sqrt_d() {
             "{u:?}"
         );
     }
+    sol.log
 }

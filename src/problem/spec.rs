@@ -318,6 +318,11 @@ pub struct SolverSpec {
     /// statuses and peaks (measured in the README).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub kkt_refinement: bool,
+    /// Active-set Newton steps near the solution (`zpm_solver::newton`,
+    /// from KKT 1e-3); default false: fewer iterations on some problems,
+    /// but each step costs about two subproblems (measured in the README).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub newton: bool,
 }
 
 /// `solver.hessian`: which curvature the SQP subproblems carry.
@@ -349,6 +354,7 @@ impl Default for SolverSpec {
             hessian: HessianSpec::default(),
             presolve: false,
             kkt_refinement: false,
+            newton: false,
         }
     }
 }
