@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
 use crate::multipliers::{EqualityFit, least_squares_multipliers};
-use crate::newton::{NewtonFailure, NewtonStep, newton_step};
+use crate::newton::{NewtonFailure, NewtonSolver, NewtonStep};
 use crate::presolve::Presolve;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
@@ -69,7 +69,7 @@ pub struct Settings {
     /// when a step fails, and no other Newton step until the KKT residual
     /// is ten times smaller. `None` (the default): conic subproblems only.
     /// Measured in the README: fewer iterations on some ZPM problems, but
-    /// each step (exact Hessian, sparse LU) costs about two subproblems.
+    /// each step (exact Hessian, sparse LU) costs about 1.5 subproblems.
     pub newton_kkt: Option<f64>,
 }
 
@@ -605,6 +605,7 @@ pub fn solve<D: Derivatives>(
     // After a failed Newton step, no other until the KKT residual is ten
     // times smaller than it was then.
     let mut newton_below = f64::INFINITY;
+    let mut newton = NewtonSolver::default();
     if settings.verbose {
         eprintln!(
             "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9}",
@@ -685,8 +686,16 @@ pub fn solve<D: Derivatives>(
                 && let Some((held, mu)) = newton_set.take()
             {
                 let clock = Instant::now();
-                let taken =
-                    newton_iteration(tr, &ev, &y, &lambda, &held, &mu, &mut merit, settings);
+                let taken = newton_iteration(
+                    tr,
+                    &mut newton,
+                    &ev,
+                    &y,
+                    &lambda,
+                    (&held, &mu),
+                    &mut merit,
+                    settings,
+                );
                 run.timing.line_search += clock.elapsed().as_secs_f64();
                 if taken.is_none() {
                     newton_below = 0.1 * last_kkt;
@@ -1023,23 +1032,23 @@ fn stalled(log: &[IterationLog], window: usize) -> bool {
 #[allow(clippy::too_many_arguments)]
 fn newton_iteration<D: Derivatives>(
     tr: &mut Transcription<'_, D>,
+    newton: &mut NewtonSolver,
     ev: &Evaluation,
     y: &[f64],
     lambda: &[f64],
-    held: &[usize],
-    mu: &[f64],
+    (held, mu): (&[usize], &[f64]),
     merit: &mut Merit,
     settings: &Settings,
 ) -> Option<(Vec<f64>, NewtonStep, Vec<usize>)> {
     // Cones whose multipliers come out negative are released once (the
     // weakly held ones at the ends of an arc), and the step recomputed.
     let mut held = held.to_vec();
-    let mut step = newton_step(tr, ev, y, lambda, &held, mu);
+    let mut step = newton.step(tr, ev, y, lambda, &held, mu);
     if let Err(NewtonFailure::NegativeMultipliers(negative)) = &step {
         let keep: Vec<usize> = (0..held.len()).filter(|i| !negative.contains(i)).collect();
         let mu: Vec<f64> = keep.iter().map(|&i| mu[i]).collect();
         held = keep.iter().map(|&i| held[i]).collect();
-        step = newton_step(tr, ev, y, lambda, &held, &mu);
+        step = newton.step(tr, ev, y, lambda, &held, &mu);
     }
     let step = step.ok()?;
     let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, y);
@@ -1069,7 +1078,7 @@ fn newton_iteration<D: Derivatives>(
         let (vals, norm) = tr.cones[c].values(&trial);
         norm - vals[0]
     }));
-    let delta = step.correction(&residual)?;
+    let delta = newton.correction(tr.n, &residual)?;
     let corrected: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
     let at = merit.at(tr, &corrected);
     acceptance

@@ -320,7 +320,7 @@ pub struct SolverSpec {
     pub kkt_refinement: bool,
     /// Active-set Newton steps near the solution (`zpm_solver::newton`,
     /// from KKT 1e-3); default false: fewer iterations on some problems,
-    /// but each step costs about two subproblems (measured in the README).
+    /// but each step costs about 1.5 subproblems (measured in the README).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub newton: bool,
 }
