@@ -693,6 +693,7 @@ pub fn solve<D: Derivatives>(
                     &y,
                     &lambda,
                     (&held, &mu),
+                    (viol_l1, viol_inf),
                     &mut merit,
                     settings,
                 );
@@ -842,21 +843,23 @@ pub fn solve<D: Derivatives>(
         let step_norm = inf_norm(&d);
         last_kkt = run.residuals.max();
         // Newton steps from the next iteration when this subproblem holds
-        // the cones the last one held, and no inequality or bound.
-        let active = qp.active_set(&d, &z);
-        let held: Vec<usize> = (0..active.cones.len())
-            .filter(|&i| active.cones[i])
-            .collect();
-        let newton_next = settings
-            .newton_kkt
-            .is_some_and(|t| last_kkt < t.min(newton_below))
-            && !active.rows.iter().any(|&a| a)
-            && last_held.as_ref() == Some(&held);
-        last_held = Some(held.clone());
-        let held_mu: Vec<f64> = {
-            let blocks = qp.cone_blocks();
-            held.iter().map(|&i| z[blocks[i].start]).collect()
-        };
+        // the cones the last one held, and no inequality or bound (only
+        // tracked when Newton steps are on).
+        let newton_next = settings.newton_kkt.and_then(|t| {
+            let active = qp.active_set(&d, &z);
+            let held: Vec<usize> = (0..active.cones.len())
+                .filter(|&i| active.cones[i])
+                .collect();
+            let ready = last_kkt < t.min(newton_below)
+                && !active.rows.iter().any(|&a| a)
+                && last_held.as_ref() == Some(&held);
+            last_held = Some(held.clone());
+            ready.then(|| {
+                let blocks = qp.cone_blocks();
+                let mu = held.iter().map(|&i| z[blocks[i].start]).collect();
+                (held, mu)
+            })
+        });
         if tight && run.residuals.max() <= settings.tolerance {
             let entry = IterationLog {
                 iteration: iter,
@@ -983,8 +986,8 @@ pub fn solve<D: Derivatives>(
         y = y_new;
         lambda.copy_from_slice(&z[..mcon]);
         z_step = Some(z);
-        if newton_next {
-            newton_set = Some((held, held_mu));
+        if newton_next.is_some() {
+            newton_set = newton_next;
         }
         let clock = Instant::now();
         ev = tr.evaluate(&y, true);
@@ -1025,7 +1028,8 @@ fn stalled(log: &[IterationLog], window: usize) -> bool {
     then.is_finite() && best > 0.5 * then
 }
 
-/// One Newton iteration at `y` on the cones `held` with multipliers `mu`:
+/// One Newton iteration at `y` (ℓ1 and ∞-norm violations `viol_l1`,
+/// `viol_inf`) on the cones `held` with multipliers `mu`:
 /// the full step, or its second-order correction, if the merit accepts it
 /// (as a full subproblem step is judged). `None` sends the iteration back
 /// to the conic subproblem.
@@ -1037,6 +1041,7 @@ fn newton_iteration<D: Derivatives>(
     y: &[f64],
     lambda: &[f64],
     (held, mu): (&[usize], &[f64]),
+    (viol_l1, viol_inf): (f64, f64),
     merit: &mut Merit,
     settings: &Settings,
 ) -> Option<(Vec<f64>, NewtonStep, Vec<usize>)> {
@@ -1051,7 +1056,6 @@ fn newton_iteration<D: Derivatives>(
         step = newton.step(tr, ev, y, lambda, &held, &mu);
     }
     let step = step.ok()?;
-    let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, y);
     let zmax = inf_norm(&step.lambda).max(inf_norm(&step.mu));
     if merit.rho < 1.1 * zmax {
         merit.rho = 2.0 * zmax;
@@ -1138,15 +1142,16 @@ fn converged_at_step<D: Derivatives>(
     if first.feasibility > tol || first.complementarity > tol {
         return None;
     }
-    if first.stationarity > tol {
-        let r = qp.lagrangian_gradient(&ev.gradient, &z);
-        let dl = fit
-            .get_or_insert_with(|| EqualityFit::new(tr))
-            .as_ref()?
-            .fit(&ev.jacobian, &r)?;
-        for (zi, di) in z.iter_mut().zip(&dl) {
-            *zi += di;
-        }
+    if first.stationarity <= tol {
+        return Some((first, z));
+    }
+    let r = qp.lagrangian_gradient(&ev.gradient, &z);
+    let dl = fit
+        .get_or_insert_with(|| EqualityFit::new(tr))
+        .as_ref()?
+        .fit(&ev.jacobian, &r)?;
+    for (zi, di) in z.iter_mut().zip(&dl) {
+        *zi += di;
     }
     let kkt = kkt_residuals(qp, &ev.gradient, &z, feasibility);
     (kkt.max() <= tol).then_some((kkt, z))

@@ -133,6 +133,8 @@ pub struct Transcription<'a, D: Derivatives> {
     /// The groups of the full Lagrangian Hessian (node, endpoint): equal to
     /// the above unless the pattern holds the objective's curvature only.
     full_hess_groups: (Vec<Vec<usize>>, Vec<Vec<usize>>),
+    /// Their upper-triangle pattern, built at the first `exact_hessian`.
+    full_hess_pattern: Option<(Vec<usize>, Vec<usize>)>,
     pub(crate) fixed_initial: Vec<(usize, f64)>,
     pub(crate) fixed_final: Vec<(usize, f64)>,
     // Workspaces: node outputs and Jacobians, endpoint outputs and Jacobian.
@@ -265,6 +267,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             node_hess_groups,
             end_hess_groups,
             full_hess_groups,
+            full_hess_pattern: None,
             fixed_initial,
             fixed_final,
             node_out: vec![0.0; n_nodes * no],
@@ -674,9 +677,12 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         lambda: &[f64],
     ) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
         let groups = std::mem::take(&mut self.full_hess_groups);
-        let (rows, cols) = self.pattern_of(&groups.0, &groups.1);
+        if self.full_hess_pattern.is_none() {
+            self.full_hess_pattern = Some(self.pattern_of(&groups.0, &groups.1));
+        }
         let vals = self.hessian_values(y, lambda, 0.0, false, &groups);
         self.full_hess_groups = groups;
+        let (rows, cols) = self.full_hess_pattern.clone().unwrap_or_default();
         (rows, cols, vals)
     }
 
@@ -692,7 +698,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         let d = self.dims;
         let (nx, nz, no, nze) = (d.nx, d.nz(), d.node_outputs(), d.nze());
         let sx = &self.ocp.scaling.x;
-        let mut vals = Vec::new();
+        let mut vals = Vec::with_capacity(self.hess_rows.len());
         let mut z = vec![0.0; nz.max(nze)];
         let mut w = vec![0.0; no.max(d.endpoint_outputs())];
         let mut h = vec![0.0; nz.max(nze) * nz.max(nze)];
