@@ -277,6 +277,7 @@ pub fn settings(p: &Problem, verbose: bool) -> Settings {
         hessian: match p.solver.hessian {
             crate::problem::HessianSpec::Objective => zpm_solver::HessianModel::Objective,
             crate::problem::HessianSpec::Lagrangian => zpm_solver::HessianModel::Lagrangian,
+            crate::problem::HessianSpec::Exact => zpm_solver::HessianModel::Exact,
         },
         ..Settings::default()
     }

@@ -130,10 +130,13 @@ impl<F: OcpFunctions, const NZ: usize, const NE: usize> Derivatives for AutoDiff
         weighted_hessian(&vals, weights, hess);
     }
 
-    /// Few entries (the objective-curvature model's control diagonal, say)
-    /// are cheaper one hyper-dual evaluation each (≈ 4 real evaluations)
-    /// than one evaluation on second-order duals over all `NZ` variables
-    /// (≈ 1 + NZ + NZ² real evaluations).
+    /// One hyper-dual evaluation per entry (≈ 4 real evaluations each),
+    /// even for a dense block: one evaluation on second-order duals over
+    /// all `NZ` variables counts ≈ 1 + NZ + NZ² real operations per
+    /// operation, but each such number is 1.5 kB at `NZ = 13` and the
+    /// evaluation is bound by copying them (the ZPM model's full
+    /// Lagrangian Hessian over 40 nodes, measured: 1.0 ms this way against
+    /// 5.0 ms on second-order duals).
     fn node_hessian_groups(
         &self,
         t: f64,
@@ -142,10 +145,6 @@ impl<F: OcpFunctions, const NZ: usize, const NE: usize> Derivatives for AutoDiff
         groups: &[Vec<usize>],
         hess: &mut [f64],
     ) {
-        let entries: usize = groups.iter().map(|g| g.len() * (g.len() + 1) / 2).sum();
-        if 4 * entries >= 1 + NZ + NZ * NZ {
-            return self.node_hessian(t, z, weights, hess);
-        }
         hess.iter_mut().for_each(|h| *h = 0.0);
         let mut zh: Vec<HyperDual64> = z.iter().map(|&v| HyperDual64::from_re(v)).collect();
         let mut vals = vec![HyperDual64::from_re(0.0); self.dims.node_outputs()];

@@ -40,8 +40,8 @@ pub struct Step<'s> {
     pub z: &'s [f64],
     /// Jacobian values at `y` (transcription triplet order).
     pub jacobian: &'s [f64],
-    /// Subproblem Hessian values (transcription Hessian triplet order).
-    pub hessian: &'s [f64],
+    /// The subproblem Hessian's diagonal.
+    pub hessian_diagonal: &'s [f64],
 }
 
 /// Where a coefficient of `A` comes from.
@@ -94,13 +94,8 @@ impl LeastSquaresCorrection {
         let active = qp.active_set(d, z);
         // M⁻¹ from the Hessian's diagonal (the proximal term keeps it
         // positive); variables held at a bound get 0: they are not moved.
-        let mut metric = vec![0.0; n];
-        for (k, (&r, &c)) in tr.hess_rows.iter().zip(&tr.hess_cols).enumerate() {
-            if r == c {
-                metric[r] += step.hessian[k];
-            }
-        }
-        let mut inv: Vec<f64> = metric
+        let mut inv: Vec<f64> = step
+            .hessian_diagonal
             .iter()
             .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
             .collect();

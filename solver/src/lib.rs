@@ -23,6 +23,7 @@
 
 pub mod autodiff;
 pub mod correction;
+pub mod exact_curvature;
 pub mod lg;
 pub mod multipliers;
 pub mod newton;

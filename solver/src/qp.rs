@@ -75,8 +75,18 @@ pub struct QpBackend {
     cones: Vec<ConeInstance>,
     p_pattern: Pattern,
     a_pattern: Pattern,
-    /// Constant A triplet values after the Jacobian part.
+    /// Constant A triplet values after the Jacobian part (cones exact; the
+    /// entries that linearise a cone are zero).
     a_const: Vec<f64>,
+    /// Per cone: the position in `a_const` of each of its `v` rows'
+    /// coefficients.
+    cone_tail: Vec<Vec<usize>>,
+    /// Per cone: `(position in a_const, v row, coefficient)` of the row-0
+    /// entries that carry `Σ nᵢ aᵢ` when the cone is linearised.
+    cone_lin: Vec<Vec<(usize, usize, f64)>>,
+    /// Cones replaced by their linearisation at the loaded point
+    /// ([`QpBackend::set_linearized`]).
+    linearized: Vec<bool>,
     n_jac: usize,
     clarabel_cones: Vec<SupportedConeT<f64>>,
     kkt: KktSolver,
@@ -112,6 +122,10 @@ impl QpBackend {
     /// constraint rows whose Jacobian has the triplet pattern
     /// `(jac_rows, jac_cols)`; bounds `lower`/`upper` (finite ones become
     /// rows); cones; the Hessian pattern `(hess_rows, hess_cols)` (upper).
+    /// With `linearizable`, each cone's row 0 also holds the columns of its
+    /// `v` rows (structural zeros while the cone is exact), so that
+    /// [`QpBackend::set_linearized`] can linearise it; without, the pattern
+    /// is the exact cones' and `set_linearized` must not be given cones.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         n: usize,
@@ -126,6 +140,7 @@ impl QpBackend {
         hess_cols: &[usize],
         kkt: KktSolver,
         tolerance: f64,
+        linearizable: bool,
     ) -> Self {
         let mut rows = jac_rows.to_vec();
         let mut cols = jac_cols.to_vec();
@@ -155,15 +170,35 @@ impl QpBackend {
         if m_ineq + bound_rows.len() > 0 {
             clarabel_cones.push(SupportedConeT::NonnegativeConeT(m_ineq + bound_rows.len()));
         }
+        let mut cone_tail = Vec::with_capacity(cones.len());
+        let mut cone_lin = Vec::with_capacity(cones.len());
         for c in cones {
-            for row in &c.rows {
+            let r0 = r;
+            let mut tail = Vec::new();
+            for (i, row) in c.rows.iter().enumerate() {
                 for &(col, coef) in row {
                     rows.push(r);
                     cols.push(col);
+                    if i > 0 {
+                        tail.push(a_const.len());
+                    }
                     a_const.push(-coef);
                 }
                 r += 1;
             }
+            // Row 0 also holds the columns of the v rows (structural zeros
+            // while the cone is exact), for its linearisation.
+            let mut lin = Vec::new();
+            for (i, row) in c.rows.iter().enumerate().skip(1).filter(|_| linearizable) {
+                for &(col, coef) in row {
+                    rows.push(r0);
+                    cols.push(col);
+                    lin.push((a_const.len(), i, coef));
+                    a_const.push(0.0);
+                }
+            }
+            cone_tail.push(tail);
+            cone_lin.push(lin);
             clarabel_cones.push(SupportedConeT::SecondOrderConeT(c.rows.len()));
         }
         let m = r;
@@ -182,6 +217,9 @@ impl QpBackend {
             p_pattern,
             a_pattern,
             a_const,
+            cone_tail,
+            cone_lin,
+            linearized: vec![false; cones.len()],
             n_jac: jac_rows.len(),
             clarabel_cones,
             kkt,
@@ -236,6 +274,18 @@ impl QpBackend {
         let mut a = Vec::with_capacity(self.n_jac + self.a_const.len());
         a.extend_from_slice(jacobian);
         a.extend_from_slice(&self.a_const);
+        for j in 0..self.cones.len() {
+            if !self.linearized[j] {
+                continue;
+            }
+            let (vals, norm) = self.cones[j].values(y);
+            for &k in &self.cone_tail[j] {
+                a[self.n_jac + k] = 0.0;
+            }
+            for &(k, i, coef) in &self.cone_lin[j] {
+                a[self.n_jac + k] = vals[i] / norm * coef;
+            }
+        }
         self.a_pattern.fill(&a, &mut self.a_nz);
         self.q.copy_from_slice(gradient);
         self.set_rhs(constraints, y, lower, upper);
@@ -257,10 +307,50 @@ impl QpBackend {
             };
             r += 1;
         }
-        for c in &self.cones {
+        for (j, c) in self.cones.iter().enumerate() {
+            if self.linearized[j] {
+                // ‖v‖ − t ≤ 0 linearised at y: s₀ = t − ‖v‖ − (∇(‖v‖ − t))ᵀd.
+                let (vals, norm) = c.values(y);
+                self.b[r] = vals[0] - norm;
+                for i in 1..c.rows.len() {
+                    self.b[r + i] = 0.0;
+                }
+                r += c.rows.len();
+                continue;
+            }
             for (row, k) in c.rows.iter().zip(&c.constants) {
                 self.b[r] = row.iter().map(|(col, coef)| coef * y[*col]).sum::<f64>() + k;
                 r += 1;
+            }
+        }
+    }
+
+    /// Replace the cones `held` (indices; the others exact) by their
+    /// linearisations `‖v(y)‖ + ∇‖v‖ᵀd ≤ t(y + d)` from the next load at
+    /// `y`: the block keeps its second-order cone, with `v`'s rows zero. For
+    /// cones whose curvature the Hessian carries; a cone at its tip
+    /// (`‖v‖ = 0`, no gradient) must stay exact.
+    pub fn set_linearized(&mut self, held: &[usize]) {
+        debug_assert!(held.is_empty() || self.cone_lin.iter().any(|l| !l.is_empty()));
+        self.linearized.iter_mut().for_each(|l| *l = false);
+        for &j in held {
+            self.linearized[j] = true;
+        }
+    }
+
+    /// Put the duals `z` of a solve at `y` in the exact cones' form: on a
+    /// linearised cone, `(μ, −μ v/‖v‖)` with `μ` its row-0 dual, so that
+    /// `Aᵀz` is the same whichever form the cone is loaded in.
+    pub fn exact_form_duals(&self, y: &[f64], z: &mut [f64]) {
+        let blocks = self.cone_blocks();
+        for (j, blk) in blocks.into_iter().enumerate() {
+            if !self.linearized[j] {
+                continue;
+            }
+            let (vals, norm) = self.cones[j].values(y);
+            let mu = z[blk.start];
+            for (i, r) in blk.enumerate().skip(1) {
+                z[r] = -mu * vals[i] / norm;
             }
         }
     }

@@ -169,7 +169,10 @@ fn solve_on<D: Derivatives>(
     guess: &Guess,
     settings: &Settings,
 ) -> Solution {
-    let objective_only = settings.hessian == crate::sqp::HessianModel::Objective;
+    let objective_only = matches!(
+        settings.hessian,
+        crate::sqp::HessianModel::Objective | crate::sqp::HessianModel::Exact
+    );
     let mut tr = Transcription::new(ocp, mesh, objective_only);
     let y0 = tr.pack(guess);
     let res = sqp::solve(&mut tr, y0, settings);

@@ -126,6 +126,18 @@ impl SpdSystem {
         })
     }
 
+    /// Whether `S` (summing `triplet_values`, in the order of the triplets
+    /// given to [`SpdSystem::new`]) has a Cholesky factorisation: positive
+    /// definite to working precision.
+    pub fn is_positive_definite(&self, triplet_values: &[f64]) -> bool {
+        let mut all = triplet_values.to_vec();
+        all.extend(std::iter::repeat_n(0.0, self.m));
+        let mut values = vec![0.0; self.pattern.nnz()];
+        self.pattern.fill(&all, &mut values);
+        let matrix = SparseColMatRef::new(self.symbolic_matrix.rb(), &values);
+        Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper).is_ok()
+    }
+
     /// Solve `(S + δ I) x = rhs` in place, where `S` sums `triplet_values`
     /// (in the order of the triplets given to [`SpdSystem::new`]) and
     /// `δ = relative · max(max |value|, floor)`; `None` if the numeric

@@ -6,6 +6,7 @@
 use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
+use crate::exact_curvature::ExactCurvature;
 use crate::multipliers::{EqualityFit, least_squares_multipliers};
 use crate::newton::{NewtonFailure, NewtonSolver, NewtonStep};
 use crate::presolve::Presolve;
@@ -101,6 +102,12 @@ pub enum HessianModel {
     /// survives in the reduced space; where that happens this model
     /// converges much faster.
     Objective,
+    /// The exact Lagrangian Hessian with the curvature of the cones the
+    /// last subproblem held, those cones linearised
+    /// ([`crate::exact_curvature`]): in iterations where that Hessian is
+    /// positive definite on the null space of the equality Jacobian; the
+    /// objective's curvature in the others.
+    Exact,
 }
 
 impl Default for Settings {
@@ -220,6 +227,8 @@ pub struct IterationLog {
     pub qp_iterations: u32,
     /// Wall time of the iteration (ms).
     pub milliseconds: f64,
+    /// The subproblem carried the exact curvature ([`HessianModel::Exact`]).
+    pub exact_curvature: bool,
 }
 
 /// Where the time went (s).
@@ -459,6 +468,7 @@ impl Elastic {
             &hc,
             kkt,
             tol,
+            false,
         );
         Self {
             qp,
@@ -563,21 +573,36 @@ pub fn solve<D: Derivatives>(
     run.timing.derivatives += clock.elapsed().as_secs_f64();
     let mcon = tr.m_eq + tr.m_ineq;
     let qp_tol = (QP_TOL_FACTOR * settings.tolerance).clamp(1e-12, 1e-8);
-    let mut qp = QpBackend::new(
-        tr.n,
-        tr.m_eq,
-        tr.m_ineq,
-        &tr.jac_rows,
-        &tr.jac_cols,
-        &tr.lower,
-        &tr.upper,
-        &tr.cones,
-        &tr.hess_rows,
-        &tr.hess_cols,
-        settings.kkt_solver,
-        qp_tol,
-    );
-    qp.set_refinement(settings.kkt_refinement);
+    let mut exact_curvature =
+        (settings.hessian == HessianModel::Exact).then(|| ExactCurvature::new(tr, &y));
+    // The subproblem backends: [0] on the transcription's Hessian pattern,
+    // [1] on the exact-curvature one (`HessianModel::Exact`), whose KKT
+    // factorisation costs about twice as much: kept apart so that the
+    // iterations that fall back to the objective's curvature cost what
+    // they do without it.
+    let mut backends: Vec<QpBackend> = std::iter::once((&tr.hess_rows, &tr.hess_cols))
+        .chain(exact_curvature.as_ref().map(|ec| (&ec.rows, &ec.cols)))
+        .enumerate()
+        .map(|(b, (p_rows, p_cols))| {
+            let mut qp = QpBackend::new(
+                tr.n,
+                tr.m_eq,
+                tr.m_ineq,
+                &tr.jac_rows,
+                &tr.jac_cols,
+                &tr.lower,
+                &tr.upper,
+                &tr.cones,
+                p_rows,
+                p_cols,
+                settings.kkt_solver,
+                qp_tol,
+                b == 1,
+            );
+            qp.set_refinement(settings.kkt_refinement);
+            qp
+        })
+        .collect();
     let mut elastic: Option<Elastic> = None;
     let mut correction = LeastSquaresCorrection::default();
     let mut lambda = vec![0.0; mcon];
@@ -606,10 +631,14 @@ pub fn solve<D: Derivatives>(
     // times smaller than it was then.
     let mut newton_below = f64::INFINITY;
     let mut newton = NewtonSolver::default();
+    // The cones the last subproblem held, with their multipliers (for
+    // the exact curvature, `HessianModel::Exact`).
+    let mut held_cones: Vec<(usize, f64)> = Vec::new();
+    let mut exact_gate = ExactGate::default();
     if settings.verbose {
         eprintln!(
-            "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9}",
-            "iter", "objective", "|c|inf", "kkt", "|d|inf", "alpha", "qp", "ms"
+            "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9} {:>2}",
+            "iter", "objective", "|c|inf", "kkt", "|d|inf", "alpha", "qp", "ms", "H"
         );
     }
     if !all_finite(&ev) {
@@ -629,9 +658,9 @@ pub fn solve<D: Derivatives>(
         // three times.
         let lam_h: Vec<f64> = match settings.hessian {
             HessianModel::Lagrangian => lambda.clone(),
-            HessianModel::Objective => vec![0.0; lambda.len()],
+            HessianModel::Objective | HessianModel::Exact => vec![0.0; lambda.len()],
         };
-        let q = &ev.gradient;
+        let mut q = ev.gradient.clone();
         // Inexact subproblems far from the solution: the interior-point
         // tolerance follows the last KKT residual, down to the final one.
         if settings.inexact_subproblems {
@@ -640,18 +669,52 @@ pub fn solve<D: Derivatives>(
             } else {
                 qp_tol
             };
-            qp.set_tolerance(loose);
+            for qp in &mut backends {
+                qp.set_tolerance(loose);
+            }
         }
         let mut qp_its = 0;
         let mut retries = 0;
+        // The backend of this iteration's subproblem.
+        let mut which;
         let (hess, sol) = loop {
             let clock = Instant::now();
-            let hess = tr.hessian(&y, &lam_h, prox, true);
+            let exact = match exact_curvature.as_mut() {
+                Some(ec) if exact_gate.open() => {
+                    let c = ec.values(tr, &ev, &y, &lambda, &held_cones, prox);
+                    exact_gate.tested(c.is_some());
+                    c
+                }
+                _ => None,
+            };
+            let hess = match exact {
+                Some(curvature) => {
+                    which = 1;
+                    for ((qi, g), s) in q
+                        .iter_mut()
+                        .zip(&ev.gradient)
+                        .zip(&curvature.gradient_shift)
+                    {
+                        *qi = g + s;
+                    }
+                    curvature.hessian
+                }
+                None => {
+                    which = 0;
+                    q.copy_from_slice(&ev.gradient);
+                    tr.hessian(&y, &lam_h, prox, true)
+                }
+            };
+            let qp = &mut backends[which];
+            if which == 1 {
+                let held: Vec<usize> = held_cones.iter().map(|&(j, _)| j).collect();
+                qp.set_linearized(&held);
+            }
             run.timing.hessian += clock.elapsed().as_secs_f64();
             let clock = Instant::now();
             qp.load(
                 &hess,
-                q,
+                &q,
                 &ev.jacobian,
                 &ev.constraints,
                 &y,
@@ -665,7 +728,7 @@ pub fn solve<D: Derivatives>(
             // no further subproblem is needed to confirm it.
             if let Some(zs) = z_step.take()
                 && let Some((kkt, zc)) =
-                    converged_at_step(tr, &mut fit, &qp, &ev, zs, viol_inf, settings)
+                    converged_at_step(tr, &mut fit, qp, &ev, zs, viol_inf, settings)
             {
                 run.residuals = kkt;
                 let entry = IterationLog {
@@ -677,6 +740,7 @@ pub fn solve<D: Derivatives>(
                     step_length: 0.0,
                     qp_iterations: 0,
                     milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                    exact_curvature: false,
                 };
                 run.record(entry, settings.verbose);
                 lambda.copy_from_slice(&zc[..mcon]);
@@ -712,12 +776,13 @@ pub fn solve<D: Derivatives>(
                             step_length: 1.0,
                             qp_iterations: 0,
                             milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                            exact_curvature: false,
                         },
                         settings.verbose,
                     );
                     y = y_new;
                     lambda[..tr.m_eq].copy_from_slice(&step.lambda);
-                    z_step = Some(newton_duals(&qp, tr, &y, &step.lambda, &held, &step.mu));
+                    z_step = Some(newton_duals(qp, tr, &y, &step.lambda, &held, &step.mu));
                     newton_set = Some((held, step.mu));
                     let clock = Instant::now();
                     ev = tr.evaluate(&y, true);
@@ -729,7 +794,8 @@ pub fn solve<D: Derivatives>(
                 }
             }
             let clock = Instant::now();
-            let sol = qp.solve();
+            let mut sol = qp.solve();
+            qp.exact_form_duals(&y, &mut sol.z);
             run.timing.qp += clock.elapsed().as_secs_f64();
             qp_its += sol.iterations;
             if !matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) || retries == 3 {
@@ -739,6 +805,12 @@ pub fn solve<D: Derivatives>(
             retries += 1;
         };
         run.qp_iterations += u64::from(qp_its);
+        let (p_rows, p_cols) = match (which, exact_curvature.as_ref()) {
+            (1, Some(ec)) => (&ec.rows, &ec.cols),
+            _ => (&tr.hess_rows, &tr.hess_cols),
+        };
+        let hess_diagonal = diagonal(tr.n, p_rows, p_cols, &hess);
+        let qp = &mut backends[which];
 
         if sol.status == QpStatus::Infeasible {
             // Inconsistent linearisation: restoration by the elastic subproblem.
@@ -754,8 +826,16 @@ pub fn solve<D: Derivatives>(
                 el.qp.set_refinement(settings.kkt_refinement);
                 el
             });
+            // On the transcription's pattern (the objective's curvature
+            // when the subproblem had the exact one).
+            let hess = if which == 0 {
+                hess
+            } else {
+                tr.hessian(&y, &vec![0.0; mcon], prox, true)
+            };
             let rho_e = 1e3 * merit.rho.max(1.0);
-            let Some((d, z, lin_viol, its)) = el.solve(&hess, q, &ev, &y, rho_e, prox) else {
+            let Some((d, z, lin_viol, its)) = el.solve(&hess, &ev.gradient, &ev, &y, rho_e, prox)
+            else {
                 return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
             };
             run.timing.qp += clock.elapsed().as_secs_f64();
@@ -809,6 +889,7 @@ pub fn solve<D: Derivatives>(
                     step_length: alpha,
                     qp_iterations: qp_its + its,
                     milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                    exact_curvature: false,
                 },
                 settings.verbose,
             );
@@ -824,7 +905,7 @@ pub fn solve<D: Derivatives>(
             return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
         }
         let (mut d, mut z) = (sol.d, sol.z);
-        let mut kkt = kkt_residuals(&qp, &ev.gradient, &z, viol_inf);
+        let mut kkt = kkt_residuals(qp, &ev.gradient, &z, viol_inf);
         // An inexactly solved subproblem that looks converged is solved
         // again tightly before convergence is declared.
         let mut tight = qp.tolerance() <= qp_tol;
@@ -835,13 +916,16 @@ pub fn solve<D: Derivatives>(
             run.qp_iterations += u64::from(again.iterations);
             if again.status == QpStatus::Solved {
                 (d, z) = (again.d, again.z);
-                kkt = kkt_residuals(&qp, &ev.gradient, &z, viol_inf);
+                kkt = kkt_residuals(qp, &ev.gradient, &z, viol_inf);
                 tight = true;
             }
         }
         run.residuals = kkt;
         let step_norm = inf_norm(&d);
         last_kkt = run.residuals.max();
+        if which == 0 {
+            exact_gate.kkt = last_kkt;
+        }
         // Newton steps from the next iteration when this subproblem holds
         // the cones the last one held, and no inequality or bound (only
         // tracked when Newton steps are on).
@@ -870,6 +954,7 @@ pub fn solve<D: Derivatives>(
                 step_length: 0.0,
                 qp_iterations: qp_its,
                 milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                exact_curvature: which == 1,
             };
             run.record(entry, settings.verbose);
             lambda.copy_from_slice(&z[..mcon]);
@@ -934,9 +1019,9 @@ pub fn solve<D: Derivatives>(
                     d: &d,
                     z: &z,
                     jacobian: &ev.jacobian,
-                    hessian: &hess,
+                    hessian_diagonal: &hess_diagonal,
                 };
-                if let Some(delta) = correction.correct(tr, &qp, &step, &te.constraints) {
+                if let Some(delta) = correction.correct(tr, qp, &step, &te.constraints) {
                     let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
                     if corrected_acceptance.accepts(&merit.at(tr, &yc), corrected_target, 1.0) {
                         accepted = Some((yc, 1.0));
@@ -970,6 +1055,9 @@ pub fn solve<D: Derivatives>(
         let Some((y_new, alpha)) = accepted else {
             return run.finish(Status::LineSearchFailed, iter, y, lambda, ev.objective);
         };
+        if which == 1 && alpha < 1.0 {
+            exact_gate.pause();
+        }
         run.record(
             IterationLog {
                 iteration: iter,
@@ -980,9 +1068,19 @@ pub fn solve<D: Derivatives>(
                 step_length: alpha,
                 qp_iterations: qp_its,
                 milliseconds: it_clock.elapsed().as_secs_f64() * 1e3,
+                exact_curvature: which == 1,
             },
             settings.verbose,
         );
+        if exact_curvature.is_some() {
+            let active = qp.active_set(&d, &z);
+            let blocks = qp.cone_blocks();
+            held_cones = (0..active.cones.len())
+                .filter(|&i| active.cones[i] && z[blocks[i].start] > 0.0)
+                .filter(|&i| tr.cones[i].values(&y_new).1 > 1e-12)
+                .map(|i| (i, z[blocks[i].start]))
+                .collect();
+        }
         y = y_new;
         lambda.copy_from_slice(&z[..mcon]);
         z_step = Some(z);
@@ -1012,6 +1110,75 @@ pub fn solve<D: Derivatives>(
     let iters = settings.max_iterations;
     let objective = ev.objective;
     run.finish(Status::IterationLimit, iters, y, lambda, objective)
+}
+
+/// When [`HessianModel::Exact`] tries the exact curvature. Each try costs
+/// the exact Hessian and up to three sparse Cholesky factorisations
+/// (yaw 90° gg 40/8: 5 ms and 0.7–0.9 ms each, against ≈ 10 ms for the
+/// subproblem), and a step the line search cuts says the held cones'
+/// model is wrong (roll 90°, one held cone: cut steps for 55 iterations
+/// without the gate). So after two failed tests in a row, or one cut exact
+/// step, the gate closes until the KKT residual of the objective-curvature
+/// iterations falls tenfold, a hundredfold the second time, and so on
+/// (yaw 90° gg, never convex: the residual falls tenfold per iteration).
+#[derive(Debug, Clone)]
+struct ExactGate {
+    /// The last KKT residual of an objective-curvature iteration.
+    kkt: f64,
+    /// Closed until `kkt` is below this.
+    closed_above: Option<f64>,
+    /// Failed convexity tests in a row.
+    failures: usize,
+    /// Times closed.
+    closures: i32,
+}
+
+impl Default for ExactGate {
+    fn default() -> Self {
+        Self {
+            kkt: f64::INFINITY,
+            closed_above: None,
+            failures: 0,
+            closures: 0,
+        }
+    }
+}
+
+impl ExactGate {
+    /// Whether to try the exact curvature now (reopening a closed gate once
+    /// the KKT residual has fallen far enough).
+    fn open(&mut self) -> bool {
+        if self.closed_above.is_some_and(|b| self.kkt < b) {
+            self.closed_above = None;
+        }
+        self.closed_above.is_none()
+    }
+
+    /// Record a convexity test's outcome.
+    fn tested(&mut self, convex: bool) {
+        self.failures = if convex { 0 } else { self.failures + 1 };
+        if self.failures >= 2 {
+            self.pause();
+        }
+    }
+
+    /// Close until the KKT residual falls by `10^closures`.
+    fn pause(&mut self) {
+        self.failures = 0;
+        self.closures += 1;
+        self.closed_above = Some(self.kkt * 0.1f64.powi(self.closures));
+    }
+}
+
+/// The diagonal of an upper-triangle triplet matrix of order `n`.
+fn diagonal(n: usize, rows: &[usize], cols: &[usize], values: &[f64]) -> Vec<f64> {
+    let mut d = vec![0.0; n];
+    for ((&r, &c), &v) in rows.iter().zip(cols).zip(values) {
+        if r == c {
+            d[r] += v;
+        }
+    }
+    d
 }
 
 /// No finite KKT residual of the last `window` iterations is below half
@@ -1179,7 +1346,7 @@ fn kkt_residuals(qp: &QpBackend, gradient: &[f64], z: &[f64], feasibility: f64) 
 
 fn print_log(e: &IterationLog) {
     eprintln!(
-        "{:>4} {:>14.7e} {:>10.3e} {:>10.3e} {:>10.3e} {:>9.2e} {:>5} {:>9.2}",
+        "{:>4} {:>14.7e} {:>10.3e} {:>10.3e} {:>10.3e} {:>9.2e} {:>5} {:>9.2} {:>2}",
         e.iteration,
         e.objective,
         e.constraint_violation,
@@ -1187,7 +1354,8 @@ fn print_log(e: &IterationLog) {
         e.step_norm,
         e.step_length,
         e.qp_iterations,
-        e.milliseconds
+        e.milliseconds,
+        if e.exact_curvature { "x" } else { "" }
     );
 }
 
@@ -1207,6 +1375,7 @@ mod tests {
                 step_length: 1.0,
                 qp_iterations: 0,
                 milliseconds: 0.0,
+                exact_curvature: false,
             })
             .collect()
     }

@@ -3,8 +3,8 @@
 //! (full thrust towards the target, then away).
 
 use zpm_solver::{
-    Affine, AutoDiff, Bounds, Dims, Guess, Mesh, Ocp, OcpFunctions, Scalar, SecondOrderCone,
-    Settings, Status, solve,
+    Affine, AutoDiff, Bounds, Dims, Guess, HessianModel, Mesh, Ocp, OcpFunctions, Scalar,
+    SecondOrderCone, Settings, Status, solve,
 };
 
 struct Planar;
@@ -103,4 +103,19 @@ fn assert_minimum_time(settings: &Settings) -> Vec<zpm_solver::IterationLog> {
         );
     }
     sol.log
+}
+
+/// The exact-curvature subproblems (the exact Lagrangian Hessian with the
+/// held cones linearised, their curvature added, convexified by
+/// `ρ J_EᵀJ_E`) reach the same optimum, and carry the exact curvature in
+/// at least one iteration (its Lagrangian Hessian is indefinite: the
+/// multipliers of `v̇ = t_f u` couple `t_f` with `u`).
+#[test]
+fn with_exact_curvature_the_minimum_time_is_two_sqrt_d() {
+    let settings = Settings {
+        hessian: HessianModel::Exact,
+        ..Settings::default()
+    };
+    let log = assert_minimum_time(&settings);
+    assert!(log.iter().any(|e| e.exact_curvature), "{log:?}");
 }

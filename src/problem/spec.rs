@@ -336,6 +336,10 @@ pub enum HessianSpec {
     Objective,
     /// The exact Lagrangian Hessian, node blocks eigenvalue-clipped.
     Lagrangian,
+    /// The exact Lagrangian Hessian with the held cones' curvature
+    /// (`zpm_solver::exact_curvature`), the objective's curvature in
+    /// iterations where it is not convex on the dynamics' null space.
+    Exact,
 }
 
 fn default_tolerance() -> f64 {
