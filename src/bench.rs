@@ -65,12 +65,14 @@ pub fn measure(
     segments: usize,
     kkt: KktSolver,
     soc: SecondOrderCorrection,
-    presolve: bool,
+    presolve: Option<bool>,
     repeats: usize,
 ) -> BenchRow {
     let mesh = crate::problem::split_nodes(nodes, segments);
     let mut p = p.clone();
-    p.solver.presolve = presolve;
+    if presolve.is_some() {
+        p.solver.presolve = presolve;
+    }
     let p = &p;
     let mut settings = plan::settings(p, false);
     settings.kkt_solver = kkt;

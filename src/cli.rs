@@ -100,8 +100,10 @@ pub enum Command {
         /// default), the corrected subproblem only, or both.
         #[arg(long, value_parser = ["least-squares", "subproblem", "both"], default_value = "least-squares")]
         soc: String,
-        /// Grid sequencing (`solver.presolve`): off, on, or both in one run.
-        #[arg(long, value_parser = ["off", "on", "both"], default_value = "off")]
+        /// Grid sequencing (`solver.presolve`): as the problem file says
+        /// (`file`: absent, on from 32 segments), off, on, or off and on in
+        /// one run.
+        #[arg(long, value_parser = ["file", "off", "on", "both"], default_value = "file")]
         presolve: String,
         /// Repeats per case (the fastest is kept).
         #[arg(long, default_value_t = 3)]
@@ -368,10 +370,11 @@ fn cmd_bench(
         "both" => vec![Soc::LeastSquares, Soc::Subproblem],
         _ => vec![Soc::LeastSquares],
     };
-    let presolves: Vec<bool> = match variants.presolve {
-        "on" => vec![true],
-        "both" => vec![false, true],
-        _ => vec![false],
+    let presolves: Vec<Option<bool>> = match variants.presolve {
+        "on" => vec![Some(true)],
+        "off" => vec![Some(false)],
+        "both" => vec![Some(false), Some(true)],
+        _ => vec![None],
     };
     let mut rows = Vec::new();
     for (n, k) in list {
@@ -422,7 +425,7 @@ fn cmd_solve(
         p.refine = false;
     }
     if m.presolve {
-        p.solver.presolve = true;
+        p.solver.presolve = Some(true);
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&p.name));
     let report = crate::trajectory::run(p, mesh, verbose);

@@ -262,6 +262,17 @@ pub fn guess(p: &Problem, units: &Units, kind: GuessKind) -> Guess {
     }
 }
 
+/// Segments from which a problem without a `solver.presolve` key is
+/// presolved on a coarse mesh. Measured at 160/32 and 320/32 on six
+/// problems (README): the same peaks; 0.30–0.64 of the time on yaw 90°,
+/// yaw 90° gg and roll 90° gg; roll 90° converges where the plain solve
+/// reaches its iteration limit; pitch 90° gg 0.87–1.02 and yaw 180°
+/// 0.95–1.14 (at the limit either way on three of those four). At 40/8 it
+/// would move pitch 90° gg to another local optimum (2440.07 against
+/// 2433.42 N·m·s), so the shipped problems' meshes (40/8) and the mesh
+/// studies (up to 80/16) keep the plain solve.
+pub const AUTO_PRESOLVE_SEGMENTS: usize = 32;
+
 /// KKT residual below which `solver.newton` starts the active-set Newton
 /// steps (`zpm_solver::Settings::newton_kkt`).
 pub const NEWTON_KKT: f64 = 1e-3;
@@ -303,7 +314,11 @@ impl Plan {
         let zocp = build(p, nodes_per_segment);
         let guess = guess.unwrap_or_else(|| default_guess(p, &zocp.units));
         let mut settings = settings.clone();
-        if p.solver.presolve && settings.presolve.is_none() {
+        let presolve = p
+            .solver
+            .presolve
+            .unwrap_or(zocp.mesh.nodes.len() >= AUTO_PRESOLVE_SEGMENTS);
+        if presolve && settings.presolve.is_none() {
             settings.presolve = zpm_solver::Presolve::for_mesh(&zocp.mesh);
         }
         let solution = zpm_solver::solve(&zocp.ocp, &zocp.mesh, &guess, &settings);

@@ -145,7 +145,9 @@ pub fn run(p: Problem, first: Option<Vec<usize>>, verbose: bool) -> Report {
         }
         // A warm-started stage needs no presolve.
         let mut stage_problem = p.clone();
-        stage_problem.solver.presolve &= !warm;
+        if warm {
+            stage_problem.solver.presolve = Some(false);
+        }
         let r = trajectory::run_from(stage_problem, Some(mesh), g, &settings);
         total_s += r.time_s;
         stages.push(Stage::of(&r, warm));

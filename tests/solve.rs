@@ -126,6 +126,40 @@ fn yaw90_presolve_reaches_the_same_peak() {
     std::fs::remove_dir_all(&out_dir).unwrap();
 }
 
+/// Without a `solver.presolve` key a mesh of 32 segments is presolved (on
+/// 8 × 6 nodes) and a mesh of 31 is not, with the same optimum on both.
+#[test]
+fn yaw90_presolves_from_32_segments_unless_told() {
+    let exact = 0.0011 * (5e6 - 3e6);
+    for (segments, presolved) in [("32", true), ("31", false)] {
+        let out_dir = tmp(&format!("yaw90auto{segments}"));
+        let dir = out_dir.to_str().unwrap();
+        let out = zpm(&[
+            "solve",
+            "problems/yaw90.json",
+            "--nodes",
+            "96",
+            "--segments",
+            segments,
+            "--no-refine",
+            "--json",
+            "--out",
+            dir,
+        ]);
+        let s = succeeded(&out);
+        assert_eq!(s["status"], "converged");
+        let peak = s["peak_momentum_nodes_Nms"].as_f64().unwrap();
+        assert!((peak - exact).abs() <= 1e-3 * exact, "{peak} vs {exact}");
+        let pre = &s["solver"]["presolve"];
+        assert_eq!(!pre.is_null(), presolved, "{segments} segments: {pre}");
+        if presolved {
+            assert_eq!(pre["nodes_per_segment"], serde_json::json!(vec![6; 8]));
+            assert_eq!(pre["used"], true);
+        }
+        std::fs::remove_dir_all(&out_dir).unwrap();
+    }
+}
+
 /// Gravity gradient: the file's 8 × 5 mesh converges but its control, flown
 /// open loop, misses the target (the LVLH hold is unstable); `solve` keeps
 /// the 40 nodes on fewer, longer segments until propagation verifies, and

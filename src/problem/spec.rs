@@ -309,9 +309,11 @@ pub struct SolverSpec {
     pub hessian: HessianSpec,
     /// Grid sequencing: solve first on a quarter of the segments with six
     /// points each (KKT tolerance 1e-6) and start the mesh from that
-    /// solution (`zpm_solver::presolve`); default false.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub presolve: bool,
+    /// solution (`zpm_solver::presolve`). Absent: on for meshes of at least
+    /// [`crate::plan::AUTO_PRESOLVE_SEGMENTS`] segments, off on coarser
+    /// ones (measured in the README).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub presolve: Option<bool>,
     /// Clarabel's iterative refinement of its KKT solves
     /// (`zpm_solver::Settings::kkt_refinement`); default false: off, each
     /// subproblem costs ≈ 20–30 % less and `reproduce` gives the same
@@ -356,7 +358,7 @@ impl Default for SolverSpec {
             tolerance: default_tolerance(),
             max_iterations: default_max_iterations(),
             hessian: HessianSpec::default(),
-            presolve: false,
+            presolve: None,
             kkt_refinement: false,
             newton: false,
         }
