@@ -8,9 +8,12 @@
 //! large mesh costs times the size ratio; from the coarse solution the
 //! requested mesh needs few iterations (yaw 90° on 40 nodes and 8
 //! segments: 5 instead of 18 after 12 on 12 nodes and 2 segments). It is
-//! a choice, not a default: on problems whose SQP converges slowly near
-//! the solution it saves nothing, and a coarse mesh can lead to another
-//! local optimum (both measured; see the README).
+//! the caller's choice (`Settings::presolve`): on problems whose SQP
+//! converges slowly near the solution it saves nothing, and a coarse mesh
+//! can lead to another local optimum (both measured; see the README). The
+//! `zpm` crate turns it on from 32 segments: there, on six ZPM problems,
+//! it saved time or converged where the plain solve did not, except two
+//! runs at the iteration limit either way (1.02× and 1.14× the time).
 
 use std::rc::Rc;
 
