@@ -270,7 +270,9 @@ pub fn guess(p: &Problem, units: &Units, kind: GuessKind) -> Guess {
 /// 0.95–1.14 (at the limit either way on three of those four). At 40/8 it
 /// would move pitch 90° gg to another local optimum (2440.07 against
 /// 2433.42 N·m·s), so the shipped problems' meshes (40/8) and the mesh
-/// studies (up to 80/16) keep the plain solve.
+/// convergence studies (up to 80/16) keep the plain solve. (`reproduce`'s
+/// gravity-gradient study at 160/32 is presolved: the same peaks to
+/// 2e-4 N·m·s, 5 iterations instead of 10–11.)
 pub const AUTO_PRESOLVE_SEGMENTS: usize = 32;
 
 /// KKT residual below which `solver.newton` starts the active-set Newton
