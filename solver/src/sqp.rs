@@ -923,9 +923,7 @@ pub fn solve<D: Derivatives>(
         run.residuals = kkt;
         let step_norm = inf_norm(&d);
         last_kkt = run.residuals.max();
-        if which == 0 {
-            exact_gate.kkt = last_kkt;
-        }
+        exact_gate.record(which == 1, last_kkt);
         // Newton steps from the next iteration when this subproblem holds
         // the cones the last one held, and no inequality or bound (only
         // tracked when Newton steps are on).
@@ -1117,10 +1115,14 @@ pub fn solve<D: Derivatives>(
 /// (yaw 90° gg 40/8: 5 ms and 0.7–0.9 ms each, against ≈ 10 ms for the
 /// subproblem), and a step the line search cuts says the held cones'
 /// model is wrong (roll 90°, one held cone: cut steps for 55 iterations
-/// without the gate). So after two failed tests in a row, or one cut exact
-/// step, the gate closes until the KKT residual of the objective-curvature
-/// iterations falls tenfold, a hundredfold the second time, and so on
-/// (yaw 90° gg, never convex: the residual falls tenfold per iteration).
+/// without the gate), as do exact iterations that stop reducing the KKT
+/// residual (yaw 90° gg on 2 × 20 nodes, warm-started: the residual stays
+/// at 9e-5 for 65 exact iterations whose steps grow as the proximal weight
+/// falls, along a direction of almost no curvature). So after two failed
+/// tests in a row, one cut exact step, or five exact iterations that did
+/// not halve the KKT residual, the gate closes until the KKT residual
+/// falls tenfold, a hundredfold the second time, and so on (yaw 90° gg
+/// 40/8, never convex: the residual falls tenfold per iteration).
 #[derive(Debug, Clone)]
 struct ExactGate {
     /// The last KKT residual of an objective-curvature iteration.
@@ -1131,6 +1133,8 @@ struct ExactGate {
     failures: usize,
     /// Times closed.
     closures: i32,
+    /// KKT residuals of the current run of exact-curvature iterations.
+    run: Vec<f64>,
 }
 
 impl Default for ExactGate {
@@ -1140,6 +1144,7 @@ impl Default for ExactGate {
             closed_above: None,
             failures: 0,
             closures: 0,
+            run: Vec::new(),
         }
     }
 }
@@ -1162,13 +1167,35 @@ impl ExactGate {
         }
     }
 
-    /// Close until the KKT residual falls by `10^closures`.
+    /// Record an iteration's KKT residual (`exact`: with the exact
+    /// curvature): closes the gate after [`STALL_RUN`] exact iterations that
+    /// did not halve it.
+    fn record(&mut self, exact: bool, kkt: f64) {
+        if !exact {
+            self.kkt = kkt;
+            self.run.clear();
+            return;
+        }
+        self.run.push(kkt);
+        let n = self.run.len();
+        if n > STALL_RUN && self.run[n - 1] > 0.5 * self.run[n - 1 - STALL_RUN] {
+            self.pause();
+        }
+    }
+
+    /// Close until the KKT residual falls by `10^closures` from the last
+    /// objective-curvature iteration's (or the last exact one's, if lower).
     fn pause(&mut self) {
+        let reference = self.run.last().map_or(self.kkt, |&k| k.min(self.kkt));
         self.failures = 0;
         self.closures += 1;
-        self.closed_above = Some(self.kkt * 0.1f64.powi(self.closures));
+        self.run.clear();
+        self.closed_above = Some(reference * 0.1f64.powi(self.closures));
     }
 }
+
+/// Exact-curvature iterations over which the KKT residual must halve.
+const STALL_RUN: usize = 5;
 
 /// The diagonal of an upper-triangle triplet matrix of order `n`.
 fn diagonal(n: usize, rows: &[usize], cols: &[usize], values: &[f64]) -> Vec<f64> {
@@ -1361,7 +1388,7 @@ fn print_log(e: &IterationLog) {
 
 #[cfg(test)]
 mod tests {
-    use super::{Acceptance, IterationLog, Trial, stalled};
+    use super::{Acceptance, ExactGate, IterationLog, STALL_RUN, Trial, stalled};
 
     fn log(kkt: &[f64]) -> Vec<IterationLog> {
         kkt.iter()
@@ -1392,6 +1419,41 @@ mod tests {
         assert!(stalled(&log(&[1.0, f64::NAN, f64::NAN, 0.6]), 3));
         // Judged on the last window only.
         assert!(stalled(&log(&[10.0, 1.0, 0.9, 0.8, 0.7]), 3));
+    }
+
+    #[test]
+    fn the_exact_curvature_gate_closes_on_failures_and_stalls_and_backs_off() {
+        let mut g = ExactGate::default();
+        g.record(false, 1e-2);
+        assert!(g.open());
+        // One failed test keeps it open, two close it until KKT < 1e-3.
+        g.tested(false);
+        assert!(g.open());
+        g.tested(false);
+        assert!(!g.open());
+        g.record(false, 2e-3);
+        assert!(!g.open());
+        g.record(false, 9e-4);
+        assert!(g.open());
+        // Exact iterations that do not halve the residual over the run
+        // close it again, now until a hundredfold fall (from 8e-4).
+        for _ in 0..STALL_RUN {
+            g.record(true, 8e-4);
+            assert!(g.open());
+        }
+        g.record(true, 8e-4);
+        assert!(!g.open());
+        g.record(false, 1e-5);
+        assert!(!g.open());
+        g.record(false, 7e-6);
+        assert!(g.open());
+        // A run that keeps halving stays open.
+        let mut k = 7e-6;
+        for _ in 0..3 * STALL_RUN {
+            k *= 0.5;
+            g.record(true, k);
+        }
+        assert!(g.open());
     }
 
     /// At a feasible point with objective 1 and a descent step (gd = −1e-9).
