@@ -156,3 +156,23 @@ fn without_kkt_refinement_the_optimum_is_the_cycloid() {
         assert_reaches_cycloid(&solve(&ocp, &mesh, &guess, &settings), t_star);
     }
 }
+
+/// The exact-curvature subproblems (nonlinear dynamics: the Lagrangian
+/// Hessian carries the multipliers' curvature of `t_f v cos θ`,
+/// `t_f v sin θ`, `t_f g sin θ`)
+/// reach the cycloid to the same accuracy, with at least one iteration on
+/// the exact curvature, on one and on four segments.
+#[test]
+fn with_exact_curvature_the_optimum_is_the_cycloid() {
+    let (ocp, guess) = (problem(), guess());
+    let t_star = cycloid_time();
+    let settings = Settings {
+        hessian: zpm_solver::HessianModel::Exact,
+        ..Settings::default()
+    };
+    for mesh in [Mesh::uniform(1, 20), Mesh::uniform(4, 8)] {
+        let sol = solve(&ocp, &mesh, &guess, &settings);
+        assert_reaches_cycloid(&sol, t_star);
+        assert!(sol.log.iter().any(|e| e.exact_curvature), "{:?}", sol.log);
+    }
+}

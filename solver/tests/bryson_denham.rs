@@ -5,7 +5,7 @@
 mod common;
 use common::DoubleIntegrator;
 
-use zpm_solver::{AutoDiff, Bounds, Guess, Mesh, Ocp, Settings, Status, solve};
+use zpm_solver::{AutoDiff, Bounds, Guess, HessianModel, Mesh, Ocp, Settings, Status, solve};
 
 const L: f64 = 1.0 / 9.0;
 
@@ -37,6 +37,24 @@ fn mesh_aligned_with_the_arc_is_exact() {
         nodes: vec![4, 4, 4],
     };
     let sol = solve(&problem(), &mesh, &guess(), &Settings::default());
+    assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
+    assert!((sol.objective - 4.0).abs() < 1e-7, "J = {}", sol.objective);
+}
+
+/// The exact-curvature subproblems with a state bound held on an arc (the
+/// Hessian is the objective's here: linear dynamics, no cones) reach the
+/// same optimum.
+#[test]
+fn with_exact_curvature_the_aligned_mesh_is_exact() {
+    let mesh = Mesh {
+        breaks: vec![0.0, 3.0 * L, 1.0 - 3.0 * L, 1.0],
+        nodes: vec![4, 4, 4],
+    };
+    let settings = Settings {
+        hessian: HessianModel::Exact,
+        ..Settings::default()
+    };
+    let sol = solve(&problem(), &mesh, &guess(), &settings);
     assert_eq!(sol.status, Status::Converged, "{:?}", sol.residuals);
     assert!((sol.objective - 4.0).abs() < 1e-7, "J = {}", sol.objective);
 }
