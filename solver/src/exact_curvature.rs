@@ -79,9 +79,10 @@ pub struct Curvature {
 }
 
 impl ExactCurvature {
-    /// The pattern for `tr` (at any point `y`).
-    pub fn new<D: Derivatives>(tr: &mut Transcription<'_, D>, y: &[f64]) -> Self {
-        let (mut rows, mut cols, _) = tr.exact_hessian(y, &vec![0.0; tr.m_eq + tr.m_ineq]);
+    /// The pattern for `tr`.
+    pub fn new<D: Derivatives>(tr: &Transcription<'_, D>) -> Self {
+        let (rows, cols) = tr.exact_hessian_pattern();
+        let (mut rows, mut cols) = (rows.to_vec(), cols.to_vec());
         let n_exact = rows.len();
         let mut cone_blocks = Vec::with_capacity(tr.cones.len());
         for cone in &tr.cones {
@@ -148,7 +149,7 @@ impl ExactCurvature {
     ) -> Option<Curvature> {
         let n = tr.n;
         let mut hessian = vec![0.0; self.rows.len()];
-        let (_, _, exact) = tr.exact_hessian(y, lambda);
+        let exact = tr.exact_hessian(y, lambda);
         hessian[..self.n_exact].copy_from_slice(&exact);
         for v in &mut hessian[self.n_exact - n..self.n_exact] {
             *v += prox;
@@ -163,8 +164,9 @@ impl ExactCurvature {
         })
     }
 
-    /// Add cone `j`'s curvature `μ Σᵢₖ (δᵢₖ − nᵢnₖ) aᵢ aₖᵀ / ‖v‖` at `y` (over
-    /// its `v` rows `aᵢ`) to its block of `hessian`.
+    /// Put cone `j`'s curvature at `y` with multiplier `mu`
+    /// ([`crate::transcription::ConeInstance::curvature`]) in its block of
+    /// `hessian`.
     fn add_cone_curvature<D: Derivatives>(
         &self,
         tr: &Transcription<'_, D>,
@@ -173,28 +175,12 @@ impl ExactCurvature {
         mu: f64,
         hessian: &mut [f64],
     ) {
-        let cone = &tr.cones[j];
         let (cs, first) = &self.cone_blocks[j];
-        let (vals, norm) = cone.values(y);
-        if norm <= 0.0 || mu <= 0.0 {
-            return;
-        }
         let nl = cs.len();
         // Every column of the cone's v rows is in `cs`.
         let at = |c: usize| cs.binary_search(&c).unwrap_or(0);
-        let nv: Vec<f64> = vals[1..].iter().map(|v| v / norm).collect();
-        let w = mu / norm;
         let mut block = vec![0.0; nl * nl];
-        for (i, ai) in cone.rows[1..].iter().enumerate() {
-            for (k, ak) in cone.rows[1..].iter().enumerate() {
-                let coef = w * (f64::from(u8::from(i == k)) - nv[i] * nv[k]);
-                for &(c1, a1) in ai {
-                    for &(c2, a2) in ak {
-                        block[at(c1) * nl + at(c2)] += coef * a1 * a2;
-                    }
-                }
-            }
-        }
+        tr.cones[j].curvature(y, mu, |c1, c2, v| block[at(c1) * nl + at(c2)] += v);
         let mut t = *first;
         for p1 in 0..nl {
             for p2 in p1..nl {

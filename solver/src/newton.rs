@@ -186,7 +186,8 @@ fn assemble<D: Derivatives>(
 ) -> Result<Assembled, NewtonFailure> {
     let (n, m) = (tr.n, tr.m_eq);
     let size = n + m + held.len();
-    let (hr, hc, hv) = tr.exact_hessian(y, lambda);
+    let hv = tr.exact_hessian(y, lambda);
+    let (hr, hc) = tr.exact_hessian_pattern();
     let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
     let mut sym = |r: usize, c: usize, v: f64| {
         rows.push(r);
@@ -198,7 +199,7 @@ fn assemble<D: Derivatives>(
             vals.push(v);
         }
     };
-    for ((&r, &c), &v) in hr.iter().zip(&hc).zip(&hv) {
+    for ((&r, &c), &v) in hr.iter().zip(hc).zip(&hv) {
         sym(r, c, v);
     }
     for (k, (&r, &c)) in tr.jac_rows.iter().zip(&tr.jac_cols).enumerate() {
@@ -226,20 +227,12 @@ fn assemble<D: Derivatives>(
                 sym(c, row, nv[i] * a);
             }
         }
-        let w = mu_j.max(0.0) / norm;
-        for (i, ai) in inst.rows[1..].iter().enumerate() {
-            for (k, ak) in inst.rows[1..].iter().enumerate() {
-                let coef = w * (f64::from(u8::from(i == k)) - nv[i] * nv[k]);
-                for &(c1, a1) in ai {
-                    for &(c2, a2) in ak {
-                        // Both orders are visited: one triangle each.
-                        if c1 <= c2 {
-                            sym(c1, c2, coef * a1 * a2);
-                        }
-                    }
-                }
+        // Both orders are visited: one triangle each.
+        inst.curvature(y, mu_j, |c1, c2, v| {
+            if c1 <= c2 {
+                sym(c1, c2, v);
             }
-        }
+        });
         rhs.push(-(norm - cv[0]));
     }
     for i in 0..size {

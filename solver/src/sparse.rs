@@ -63,7 +63,8 @@ impl Pattern {
         self.rowval.len()
     }
 
-    /// Sum triplet values (in triplet order) into stored-entry values.
+    /// Sum triplet values (in triplet order; a prefix of the triplets, the
+    /// others counting as zero) into stored-entry values.
     pub fn fill(&self, triplet_values: &[f64], nzval: &mut [f64]) {
         nzval.iter_mut().for_each(|v| *v = 0.0);
         for (k, v) in triplet_values.iter().enumerate() {
@@ -130,12 +131,7 @@ impl SpdSystem {
     /// given to [`SpdSystem::new`]) has a Cholesky factorisation: positive
     /// definite to working precision.
     pub fn is_positive_definite(&self, triplet_values: &[f64]) -> bool {
-        let mut all = triplet_values.to_vec();
-        all.extend(std::iter::repeat_n(0.0, self.m));
-        let mut values = vec![0.0; self.pattern.nnz()];
-        self.pattern.fill(&all, &mut values);
-        let matrix = SparseColMatRef::new(self.symbolic_matrix.rb(), &values);
-        Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper).is_ok()
+        self.factor(triplet_values, 0.0).is_some()
     }
 
     /// Solve `(S + δ I) x = rhs` in place, where `S` sums `triplet_values`
@@ -153,13 +149,23 @@ impl SpdSystem {
             .iter()
             .fold(0.0f64, |a, v| a.max(v.abs()))
             .max(floor);
-        let mut all = triplet_values.to_vec();
-        all.extend(std::iter::repeat_n(relative * scale, self.m));
-        let mut values = vec![0.0; self.pattern.nnz()];
-        self.pattern.fill(&all, &mut values);
-        let matrix = SparseColMatRef::new(self.symbolic_matrix.rb(), &values);
-        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper).ok()?;
+        let llt = self.factor(triplet_values, relative * scale)?;
         llt.solve_in_place(MatMut::from_column_major_slice_mut(rhs, self.m, 1));
         Some(())
+    }
+
+    /// The Cholesky factorisation of `S + shift·I` (`S` from the triplet
+    /// values, the diagonal triplets appended by [`SpdSystem::new`] carrying
+    /// `shift`), filled straight into the stored pattern.
+    fn factor(&self, triplet_values: &[f64], shift: f64) -> Option<Llt<usize, f64>> {
+        let mut values = vec![0.0; self.pattern.nnz()];
+        self.pattern.fill(triplet_values, &mut values);
+        if shift != 0.0 {
+            for &p in &self.pattern.map[triplet_values.len()..] {
+                values[p] += shift;
+            }
+        }
+        let matrix = SparseColMatRef::new(self.symbolic_matrix.rb(), &values);
+        Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper).ok()
     }
 }

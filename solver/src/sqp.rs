@@ -574,14 +574,18 @@ pub fn solve<D: Derivatives>(
     let mcon = tr.m_eq + tr.m_ineq;
     let qp_tol = (QP_TOL_FACTOR * settings.tolerance).clamp(1e-12, 1e-8);
     let mut exact_curvature =
-        (settings.hessian == HessianModel::Exact).then(|| ExactCurvature::new(tr, &y));
+        (settings.hessian == HessianModel::Exact).then(|| ExactCurvature::new(tr));
     // The subproblem backends: [0] on the transcription's Hessian pattern,
     // [1] on the exact-curvature one (`HessianModel::Exact`), whose KKT
     // factorisation costs about twice as much: kept apart so that the
     // iterations that fall back to the objective's curvature cost what
     // they do without it.
-    let mut backends: Vec<QpBackend> = std::iter::once((&tr.hess_rows, &tr.hess_cols))
+    let patterns: Vec<(&[usize], &[usize])> = std::iter::once((&tr.hess_rows, &tr.hess_cols))
         .chain(exact_curvature.as_ref().map(|ec| (&ec.rows, &ec.cols)))
+        .map(|(r, c)| (r.as_slice(), c.as_slice()))
+        .collect();
+    let mut backends: Vec<QpBackend> = patterns
+        .iter()
         .enumerate()
         .map(|(b, (p_rows, p_cols))| {
             let mut qp = QpBackend::new(
@@ -601,6 +605,17 @@ pub fn solve<D: Derivatives>(
             );
             qp.set_refinement(settings.kkt_refinement);
             qp
+        })
+        .collect();
+    // Each backend's diagonal triplets `(position, row)`, for the
+    // least-squares correction's metric.
+    let diagonals: Vec<Vec<(usize, usize)>> = patterns
+        .iter()
+        .map(|(rows, cols)| {
+            (0..rows.len())
+                .filter(|&k| rows[k] == cols[k])
+                .map(|k| (k, rows[k]))
+                .collect()
         })
         .collect();
     let mut elastic: Option<Elastic> = None;
@@ -805,11 +820,6 @@ pub fn solve<D: Derivatives>(
             retries += 1;
         };
         run.qp_iterations += u64::from(qp_its);
-        let (p_rows, p_cols) = match (which, exact_curvature.as_ref()) {
-            (1, Some(ec)) => (&ec.rows, &ec.cols),
-            _ => (&tr.hess_rows, &tr.hess_cols),
-        };
-        let hess_diagonal = diagonal(tr.n, p_rows, p_cols, &hess);
         let qp = &mut backends[which];
 
         if sol.status == QpStatus::Infeasible {
@@ -1012,12 +1022,13 @@ pub fn solve<D: Derivatives>(
             }
             let soc = settings.second_order_correction;
             if alpha == 1.0 && soc == SecondOrderCorrection::LeastSquares && phi.is_finite() {
+                let hessian_diagonal = diagonal(tr.n, &diagonals[which], &hess);
                 let step = Step {
                     y: &y,
                     d: &d,
                     z: &z,
                     jacobian: &ev.jacobian,
-                    hessian_diagonal: &hess_diagonal,
+                    hessian_diagonal: &hessian_diagonal,
                 };
                 if let Some(delta) = correction.correct(tr, qp, &step, &te.constraints) {
                     let yc: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
@@ -1197,13 +1208,12 @@ impl ExactGate {
 /// Exact-curvature iterations over which the KKT residual must halve.
 const STALL_RUN: usize = 5;
 
-/// The diagonal of an upper-triangle triplet matrix of order `n`.
-fn diagonal(n: usize, rows: &[usize], cols: &[usize], values: &[f64]) -> Vec<f64> {
+/// The diagonal (order `n`) of a triplet matrix with values `values`,
+/// from its diagonal triplets `(position, row)`.
+fn diagonal(n: usize, triplets: &[(usize, usize)], values: &[f64]) -> Vec<f64> {
     let mut d = vec![0.0; n];
-    for ((&r, &c), &v) in rows.iter().zip(cols).zip(values) {
-        if r == c {
-            d[r] += v;
-        }
+    for &(k, r) in triplets {
+        d[r] += values[k];
     }
     d
 }

@@ -84,6 +84,31 @@ impl ConeInstance {
         let norm = vals[1..].iter().map(|v| v * v).sum::<f64>().sqrt();
         (vals, norm)
     }
+
+    /// The curvature `μ Σᵢₖ (δᵢₖ − nᵢnₖ) aᵢ aₖᵀ / ‖v‖` of `μ (‖v‖ − t)` at
+    /// `y` (`n = v/‖v‖`, `aᵢ` the `v` rows, `μ` clipped at 0) as
+    /// `emit(column, column, value)` for every pair of row coefficients,
+    /// both orders (duplicates to be summed); always the same entries, so
+    /// that a fixed pattern can hold them. Nothing at the tip (`‖v‖ = 0`,
+    /// where `‖v‖` has no curvature).
+    pub fn curvature(&self, y: &[f64], mu: f64, mut emit: impl FnMut(usize, usize, f64)) {
+        let (vals, norm) = self.values(y);
+        if norm <= 0.0 {
+            return;
+        }
+        let nv: Vec<f64> = vals[1..].iter().map(|v| v / norm).collect();
+        let w = mu.max(0.0) / norm;
+        for (i, ai) in self.rows[1..].iter().enumerate() {
+            for (k, ak) in self.rows[1..].iter().enumerate() {
+                let coef = w * (f64::from(u8::from(i == k)) - nv[i] * nv[k]);
+                for &(c1, a1) in ai {
+                    for &(c2, a2) in ak {
+                        emit(c1, c2, coef * a1 * a2);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The NLP: `min f(y) s.t. c_E(y) = 0, c_I(y) ≤ 0, l ≤ y ≤ u, cones`.
@@ -133,8 +158,9 @@ pub struct Transcription<'a, D: Derivatives> {
     /// The groups of the full Lagrangian Hessian (node, endpoint): equal to
     /// the above unless the pattern holds the objective's curvature only.
     full_hess_groups: (Vec<Vec<usize>>, Vec<Vec<usize>>),
-    /// Their upper-triangle pattern, built at the first `exact_hessian`.
-    full_hess_pattern: Option<(Vec<usize>, Vec<usize>)>,
+    /// Their upper-triangle pattern, built at first use
+    /// ([`Transcription::exact_hessian_pattern`]).
+    full_hess_pattern: std::cell::OnceCell<(Vec<usize>, Vec<usize>)>,
     pub(crate) fixed_initial: Vec<(usize, f64)>,
     pub(crate) fixed_final: Vec<(usize, f64)>,
     // Workspaces: node outputs and Jacobians, endpoint outputs and Jacobian.
@@ -267,7 +293,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             node_hess_groups,
             end_hess_groups,
             full_hess_groups,
-            full_hess_pattern: None,
+            full_hess_pattern: std::cell::OnceCell::new(),
             fixed_initial,
             fixed_final,
             node_out: vec![0.0; n_nodes * no],
@@ -668,22 +694,24 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         vals
     }
 
+    /// The upper-triangle triplet pattern `(rows, cols)` of the exact
+    /// Lagrangian Hessian ([`Transcription::exact_hessian`]), whatever
+    /// curvature the subproblem pattern holds; built once.
+    pub fn exact_hessian_pattern(&self) -> (&[usize], &[usize]) {
+        let (rows, cols) = self
+            .full_hess_pattern
+            .get_or_init(|| self.pattern_of(&self.full_hess_groups.0, &self.full_hess_groups.1));
+        (rows, cols)
+    }
+
     /// The exact (unconvexified) Lagrangian Hessian at `y` with multipliers
-    /// `lambda`, whatever curvature the subproblem pattern holds: upper
-    /// triangle triplets `(rows, cols, values)`, duplicates summed.
-    pub fn exact_hessian(
-        &mut self,
-        y: &[f64],
-        lambda: &[f64],
-    ) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+    /// `lambda`: values on [`Transcription::exact_hessian_pattern`]'s
+    /// triplets (duplicates to be summed).
+    pub fn exact_hessian(&mut self, y: &[f64], lambda: &[f64]) -> Vec<f64> {
         let groups = std::mem::take(&mut self.full_hess_groups);
-        if self.full_hess_pattern.is_none() {
-            self.full_hess_pattern = Some(self.pattern_of(&groups.0, &groups.1));
-        }
         let vals = self.hessian_values(y, lambda, 0.0, false, &groups);
         self.full_hess_groups = groups;
-        let (rows, cols) = self.full_hess_pattern.clone().unwrap_or_default();
-        (rows, cols, vals)
+        vals
     }
 
     fn hessian_values(
