@@ -12,8 +12,13 @@
 //! cones and bounds its solution made active. One sparse Cholesky
 //! factorisation (faer) replaces an interior-point solve of the corrected
 //! subproblem, which costs as much as the step itself. The pattern of
-//! `A M⁻¹ Aᵀ` and its symbolic factorisation are kept while the active set
-//! is unchanged, so a repeated correction costs one numeric factorisation.
+//! `A M⁻¹ Aᵀ` and its symbolic factorisation are built once, over every
+//! row that could be held (each inequality, each cone); a row not held has
+//! its coefficients zeroed and a unit diagonal (scaled to the system), so
+//! its multiplier is zero and it moves nothing. So every correction costs
+//! one numeric factorisation: rebuilding the structure for each new active
+//! set cost about three times that (yaw 90° on 40 nodes and 8 segments:
+//! 3 ms against 0.75 ms, five rebuilds per solve).
 //!
 //! Why the metric: `P` is what the subproblem charges for moving each
 //! variable. On an optimal control problem it charges little for states and
@@ -58,22 +63,25 @@ enum Source {
     },
 }
 
-/// The structure of `A` and of `A M⁻¹ Aᵀ` for one active set.
+/// The structure of `A` and of `A M⁻¹ Aᵀ` over every row that could be
+/// held: the equalities, then each inequality, then one row per cone.
 struct Structure {
-    /// Active inequality rows and active cones (the cache key).
-    key: (Vec<usize>, Vec<usize>),
     /// Each coefficient of A: its row, column and source.
     entries: Vec<(usize, usize, Source)>,
     /// Products `A[r1, c] A[r2, c] / M_c` as (entry, entry, column), in the
-    /// order of `system`'s triplets.
+    /// order of `system`'s triplets; after them, one diagonal triplet per
+    /// row, which carries the unit diagonal of a row not held.
     pairs: Vec<(usize, usize, usize)>,
     system: SpdSystem,
 }
 
-/// The least-squares correction with its cached structure.
+/// The least-squares correction with its structure, built at the first
+/// correction.
 #[derive(Default)]
 pub struct LeastSquaresCorrection {
-    structure: Option<Structure>,
+    /// `None` before the first correction; `Some(None)` if the symbolic
+    /// factorisation failed.
+    structure: Option<Option<Structure>>,
 }
 
 impl LeastSquaresCorrection {
@@ -105,50 +113,57 @@ impl LeastSquaresCorrection {
             }
         }
 
-        // Active inequality rows; active cones with ‖v‖ > 0 at y + d (at
-        // the tip ‖v‖ has no gradient), their values and ‖v‖.
-        let ineq: Vec<usize> = (0..tr.m_ineq)
-            .filter(|&i| active.rows[i])
-            .map(|i| tr.m_eq + i)
-            .collect();
-        let mut cones = Vec::new();
-        let mut cone_vals = Vec::new();
+        // Rows held: every equality, the active inequality rows, and the
+        // active cones with ‖v‖ > 0 at y + d (at the tip ‖v‖ has no
+        // gradient), with their values and ‖v‖.
+        let mut held = vec![true; tr.m_eq];
+        held.extend(active.rows[..tr.m_ineq].iter().copied());
+        let mut cone_vals = Vec::with_capacity(tr.cones.len());
         for (i, cone) in tr.cones.iter().enumerate() {
-            if !active.cones[i] {
-                continue;
-            }
             let (vals, norm) = cone.values(&trial);
-            if norm > f64::EPSILON * vals[0].abs().max(1.0) {
-                cones.push(i);
-                cone_vals.push((vals, norm));
+            held.push(active.cones[i] && norm > f64::EPSILON * vals[0].abs().max(1.0));
+            cone_vals.push((vals, norm));
+        }
+        let st = self
+            .structure
+            .get_or_insert_with(|| Structure::new(tr))
+            .as_ref()?;
+
+        // Residuals r: constraint rows, then ‖v‖ − t per cone; zero on a
+        // row not held.
+        let mut residual: Vec<f64> = trial_constraints[..tr.m_eq + tr.m_ineq].to_vec();
+        residual.extend(cone_vals.iter().map(|(vals, norm)| norm - vals[0]));
+        for (r, h) in residual.iter_mut().zip(&held) {
+            if !h {
+                *r = 0.0;
             }
         }
-        let key = (ineq, cones);
-        if self.structure.as_ref().is_none_or(|s| s.key != key) {
-            self.structure = Structure::new(tr, key);
-        }
-        let st = self.structure.as_ref()?;
-
-        // Residuals r: constraint rows, then ‖v‖ − t per active cone.
-        let mut residual: Vec<f64> = (0..tr.m_eq).map(|r| trial_constraints[r]).collect();
-        residual.extend(st.key.0.iter().map(|&r| trial_constraints[r]));
-        residual.extend(cone_vals.iter().map(|(vals, norm)| norm - vals[0]));
         // Coefficients of A: Jacobian values, and the gradient of ‖v‖ − t
-        // (weight −1 on t's row, vᵢ/‖v‖ on the others).
+        // (weight −1 on t's row, vᵢ/‖v‖ on the others); zero on a row not
+        // held.
         let value = |source: Source| match source {
             Source::Jacobian(k) => step.jacobian[k],
             Source::Cone { slot, row, index } => {
                 let (vals, norm) = &cone_vals[slot];
                 let w = if row == 0 { -1.0 } else { vals[row] / norm };
-                w * tr.cones[st.key.1[slot]].rows[row][index].1
+                w * tr.cones[slot].rows[row][index].1
             }
         };
-        let coef: Vec<f64> = st.entries.iter().map(|&(_, _, s)| value(s)).collect();
-        let products: Vec<f64> = st
+        let coef: Vec<f64> = st
+            .entries
+            .iter()
+            .map(|&(r, _, s)| if held[r] { value(s) } else { 0.0 })
+            .collect();
+        let mut products: Vec<f64> = st
             .pairs
             .iter()
             .map(|&(e1, e2, c)| coef[e1] * coef[e2] * inv[c])
             .collect();
+        // A row not held: a unit diagonal at the system's scale, so that
+        // the regularisation is the held rows' own.
+        let scale = products.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let unit = if scale > 0.0 { scale } else { 1.0 };
+        products.extend(held.iter().map(|&h| if h { 0.0 } else { unit }));
         let mut w = residual;
         st.system
             .solve_in_place(&products, 1e-12, f64::MIN_POSITIVE, &mut w)?;
@@ -164,29 +179,19 @@ impl LeastSquaresCorrection {
 }
 
 impl Structure {
-    /// The structure for the active inequality rows and cones in `key`;
-    /// `None` if the symbolic factorisation fails.
-    fn new<D: Derivatives>(
-        tr: &Transcription<'_, D>,
-        key: (Vec<usize>, Vec<usize>),
-    ) -> Option<Self> {
-        // Row of A for each constraint row held.
-        let mut row_of = vec![usize::MAX; tr.m_eq + tr.m_ineq];
-        for r in 0..tr.m_eq {
-            row_of[r] = r;
-        }
-        for (i, &r) in key.0.iter().enumerate() {
-            row_of[r] = tr.m_eq + i;
-        }
-        let mut entries = Vec::new();
-        for (k, &r) in tr.jac_rows.iter().enumerate() {
-            if row_of[r] != usize::MAX {
-                entries.push((row_of[r], tr.jac_cols[k], Source::Jacobian(k)));
-            }
-        }
-        let mut m = tr.m_eq + key.0.len();
-        for (slot, &cone) in key.1.iter().enumerate() {
-            for (row, coefs) in tr.cones[cone].rows.iter().enumerate() {
+    /// The structure over every equality, inequality and cone row; `None`
+    /// if the symbolic factorisation fails.
+    fn new<D: Derivatives>(tr: &Transcription<'_, D>) -> Option<Self> {
+        let mut entries: Vec<(usize, usize, Source)> = tr
+            .jac_rows
+            .iter()
+            .zip(&tr.jac_cols)
+            .enumerate()
+            .map(|(k, (&r, &c))| (r, c, Source::Jacobian(k)))
+            .collect();
+        let mut m = tr.m_eq + tr.m_ineq;
+        for (slot, cone) in tr.cones.iter().enumerate() {
+            for (row, coefs) in cone.rows.iter().enumerate() {
                 for (index, &(c, _)) in coefs.iter().enumerate() {
                     entries.push((m, c, Source::Cone { slot, row, index }));
                 }
@@ -211,9 +216,11 @@ impl Structure {
                 }
             }
         }
+        // The unit diagonal of the rows not held.
+        rows.extend(0..m);
+        cols.extend(0..m);
         let system = SpdSystem::new(m, rows, cols)?;
         Some(Self {
-            key,
             entries,
             pairs,
             system,

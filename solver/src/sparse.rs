@@ -27,11 +27,16 @@ pub struct Pattern {
 }
 
 impl Pattern {
-    /// Build from `(row, col)` triplets (duplicates allowed).
+    /// Build from `(row, col)` triplets (duplicates allowed), in time
+    /// linear in their number: the triplets are ordered by column, then row,
+    /// by two counting sorts (rows, then a stable pass on columns), not by a
+    /// comparison sort. Why: the least-squares correction builds a pattern
+    /// of about 40 000 triplets whenever the active set changes, and the
+    /// comparison sort took 2.5 ms of it (yaw 90° on 40 nodes).
     pub fn new(nrows: usize, ncols: usize, rows: &[usize], cols: &[usize]) -> Self {
         assert_eq!(rows.len(), cols.len());
-        let mut order: Vec<usize> = (0..rows.len()).collect();
-        order.sort_unstable_by_key(|&k| (cols[k], rows[k]));
+        let by_row = counting_order(0..rows.len(), rows, nrows);
+        let order = counting_order(by_row.into_iter(), cols, ncols);
         let mut colptr = vec![0usize; ncols + 1];
         let mut rowval = Vec::with_capacity(rows.len());
         let mut map = vec![0usize; rows.len()];
@@ -91,6 +96,29 @@ impl Pattern {
             }
         }
     }
+}
+
+/// The triplet indices `order` stably reordered by `key[k]` (each
+/// `< buckets`): one counting sort.
+fn counting_order(
+    order: impl ExactSizeIterator<Item = usize> + Clone,
+    key: &[usize],
+    buckets: usize,
+) -> Vec<usize> {
+    let mut start = vec![0usize; buckets + 1];
+    for k in order.clone() {
+        start[key[k] + 1] += 1;
+    }
+    for b in 0..buckets {
+        start[b + 1] += start[b];
+    }
+    let mut sorted = vec![0usize; order.len()];
+    for k in order {
+        let slot = &mut start[key[k]];
+        sorted[*slot] = k;
+        *slot += 1;
+    }
+    sorted
 }
 
 /// An `m × m` symmetric positive definite system on a fixed pattern (its
@@ -167,5 +195,73 @@ impl SpdSystem {
         }
         let matrix = SparseColMatRef::new(self.symbolic_matrix.rb(), &values);
         Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Upper).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Triplets in a scrambled order, with duplicates and empty columns.
+    fn triplets() -> (Vec<usize>, Vec<usize>) {
+        let (mut rows, mut cols) = (Vec::new(), Vec::new());
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        for _ in 0..500 {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            rows.push((state >> 33) as usize % 17);
+            // Columns 0..23, never 5 or 11 (empty columns).
+            let c = (state >> 45) as usize % 21;
+            cols.push(c + usize::from(c >= 5) + usize::from(c >= 10));
+        }
+        (rows, cols)
+    }
+
+    #[test]
+    fn the_pattern_is_sorted_distinct_and_maps_every_triplet() {
+        let (rows, cols) = triplets();
+        let p = Pattern::new(17, 23, &rows, &cols);
+        assert_eq!(p.colptr.len(), 24);
+        for c in 0..23 {
+            let col = &p.rowval[p.colptr[c]..p.colptr[c + 1]];
+            assert!(
+                col.windows(2).all(|w| w[0] < w[1]),
+                "column {c} not strictly sorted"
+            );
+            if c == 5 || c == 11 {
+                assert!(col.is_empty());
+            }
+        }
+        let mut distinct: Vec<(usize, usize)> =
+            cols.iter().copied().zip(rows.iter().copied()).collect();
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(p.nnz(), distinct.len());
+        for k in 0..rows.len() {
+            let at = p.map[k];
+            assert_eq!(p.rowval[at], rows[k]);
+            assert!(p.colptr[cols[k]] <= at && at < p.colptr[cols[k] + 1]);
+        }
+    }
+
+    #[test]
+    fn fill_sums_duplicates_and_products_agree_with_dense() {
+        let (rows, cols) = triplets();
+        let p = Pattern::new(17, 23, &rows, &cols);
+        let values: Vec<f64> = (0..rows.len()).map(|k| 1.0 + k as f64 * 0.25).collect();
+        let mut nz = vec![0.0; p.nnz()];
+        p.fill(&values, &mut nz);
+        let mut dense = vec![[0.0f64; 23]; 17];
+        for k in 0..rows.len() {
+            dense[rows[k]][cols[k]] += values[k];
+        }
+        let x: Vec<f64> = (0..23).map(|j| (j as f64).sin()).collect();
+        let mut ax = vec![0.0; 17];
+        p.mul_add(&nz, &x, &mut ax);
+        for i in 0..17 {
+            let want: f64 = (0..23).map(|j| dense[i][j] * x[j]).sum();
+            assert!((ax[i] - want).abs() <= 1e-12 * want.abs().max(1.0));
+        }
     }
 }
