@@ -259,3 +259,49 @@ fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
     assert_eq!(out.status.code(), Some(2));
     assert!(!out_dir.exists());
 }
+
+/// A rejected active-set Newton step (`solver.newton`) must leave the conic
+/// iteration as it found it: on roll 90° with 20 nodes on 4 segments every
+/// Newton step is rejected, and the penalty those steps once raised cut the
+/// conic steps until the iteration limit (200 against 74).
+#[test]
+fn rejected_newton_steps_leave_the_conic_iteration_alone() {
+    let text = std::fs::read_to_string(root().join("problems/roll90.json")).unwrap();
+    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    spec["solver"]["newton"] = serde_json::json!(true);
+    let out_dir = tmp("roll90newton");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let newton_file = out_dir.join("roll90_newton.json");
+    std::fs::write(&newton_file, spec.to_string()).unwrap();
+    let mut runs = Vec::new();
+    for file in [root().join("problems/roll90.json"), newton_file] {
+        let out = zpm(&[
+            "solve",
+            file.to_str().unwrap(),
+            "--nodes",
+            "20",
+            "--segments",
+            "4",
+            "--no-refine",
+            "--json",
+            "--out",
+            out_dir.join("out").to_str().unwrap(),
+        ]);
+        let s = succeeded(&out);
+        assert_eq!(s["status"], "converged", "{}", file.display());
+        runs.push((
+            s["solver"]["iterations"].as_u64().unwrap(),
+            s["objective"].as_f64().unwrap(),
+        ));
+    }
+    let ((plain_its, plain_obj), (newton_its, newton_obj)) = (runs[0], runs[1]);
+    assert!(
+        (newton_obj - plain_obj).abs() <= 1e-6 * plain_obj.abs(),
+        "{newton_obj} vs {plain_obj}"
+    );
+    assert!(
+        newton_its * 4 <= plain_its * 5,
+        "{newton_its} iterations with Newton steps against {plain_its}"
+    );
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}

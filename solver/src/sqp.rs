@@ -1236,7 +1236,8 @@ fn stalled(log: &[IterationLog], window: usize) -> bool {
 /// `viol_inf`) on the cones `held` with multipliers `mu`:
 /// the full step, or its second-order correction, if the merit accepts it
 /// (as a full subproblem step is judged). `None` sends the iteration back
-/// to the conic subproblem.
+/// to the conic subproblem, with `penalty` unchanged; a step taken raises it
+/// to what the step's multipliers ask.
 #[allow(clippy::too_many_arguments)]
 fn newton_iteration<D: Derivatives>(
     tr: &mut Transcription<'_, D>,
@@ -1246,7 +1247,7 @@ fn newton_iteration<D: Derivatives>(
     lambda: &[f64],
     (held, mu): (&[usize], &[f64]),
     (viol_l1, viol_inf): (f64, f64),
-    merit: &mut Merit,
+    penalty: &mut Merit,
     settings: &Settings,
 ) -> Option<(Vec<f64>, NewtonStep, Vec<usize>)> {
     // Cones whose multipliers come out negative are released once (the
@@ -1260,7 +1261,13 @@ fn newton_iteration<D: Derivatives>(
         step = newton.step(tr, ev, y, lambda, &held, &mu);
     }
     let step = step.ok()?;
+    // The penalty this step's multipliers ask for, kept only if the step is
+    // taken: a rejected Newton step must leave the conic iteration's line
+    // search as it found it (a raised penalty there cut steps the plain
+    // solve takes whole: roll 90° on 20 nodes and 4 segments went from 74
+    // iterations to the limit of 200).
     let zmax = inf_norm(&step.lambda).max(inf_norm(&step.mu));
+    let mut merit = Merit { rho: penalty.rho };
     if merit.rho < 1.1 * zmax {
         merit.rho = 2.0 * zmax;
     }
@@ -1278,6 +1285,7 @@ fn newton_iteration<D: Derivatives>(
         viol_inf: tv_inf,
     };
     if acceptance.accepts(&on_line, target, 1.0) {
+        penalty.rho = merit.rho;
         return Some((trial, step, held));
     }
     // The second-order correction with the same factors.
@@ -1289,9 +1297,11 @@ fn newton_iteration<D: Derivatives>(
     let delta = newton.correction(tr.n, &residual)?;
     let corrected: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
     let at = merit.at(tr, &corrected);
-    acceptance
-        .accepts(&at, target, 1.0)
-        .then_some((corrected, step, held))
+    if !acceptance.accepts(&at, target, 1.0) {
+        return None;
+    }
+    penalty.rho = merit.rho;
+    Some((corrected, step, held))
 }
 
 /// Subproblem-format duals (all rows of `qp`) for a Newton step's
