@@ -69,8 +69,8 @@ struct Structure {
     /// Each coefficient of A: its row, column and source.
     entries: Vec<(usize, usize, Source)>,
     /// Products `A[r1, c] A[r2, c] / M_c` as (entry, entry, column), in the
-    /// order of `system`'s triplets; after them, one diagonal triplet per
-    /// row, which carries the unit diagonal of a row not held.
+    /// order of `system`'s first triplets; its next triplets, one per row
+    /// on the diagonal, carry the unit diagonal of a row not held.
     pairs: Vec<(usize, usize, usize)>,
     system: SpdSystem,
 }

@@ -30,9 +30,9 @@ impl Pattern {
     /// Build from `(row, col)` triplets (duplicates allowed), in time
     /// linear in their number: the triplets are ordered by column, then row,
     /// by two counting sorts (rows, then a stable pass on columns), not by a
-    /// comparison sort. Why: the least-squares correction builds a pattern
-    /// of about 40 000 triplets whenever the active set changes, and the
-    /// comparison sort took 2.5 ms of it (yaw 90° on 40 nodes).
+    /// comparison sort. Why: the least-squares correction's pattern has
+    /// about 40 000 triplets at yaw 90° on 40 nodes, and the comparison sort
+    /// took 2.5 ms of it.
     pub fn new(nrows: usize, ncols: usize, rows: &[usize], cols: &[usize]) -> Self {
         assert_eq!(rows.len(), cols.len());
         let by_row = counting_order(0..rows.len(), rows, nrows);

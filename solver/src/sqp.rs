@@ -288,6 +288,18 @@ struct Merit {
 }
 
 impl Merit {
+    /// The penalty for multipliers whose largest magnitude is `zmax`: kept
+    /// while above 1.1 `zmax`, otherwise raised to 2 `zmax`.
+    fn for_multipliers(&self, zmax: f64) -> Self {
+        Self {
+            rho: if self.rho < 1.1 * zmax {
+                2.0 * zmax
+            } else {
+                self.rho
+            },
+        }
+    }
+
     fn violation<D: Derivatives>(tr: &Transcription<'_, D>, c: &[f64], y: &[f64]) -> (f64, f64) {
         let mut l1 = 0.0;
         let mut linf: f64 = 0.0;
@@ -970,10 +982,7 @@ pub fn solve<D: Derivatives>(
         }
 
         // Penalty: ρ above the largest constraint multiplier.
-        let zmax = inf_norm(&z);
-        if merit.rho < 1.1 * zmax {
-            merit.rho = 2.0 * zmax;
-        }
+        merit = merit.for_multipliers(inf_norm(&z));
         let phi0 = merit.value(ev.objective, viol_l1);
         let gd: f64 = ev.gradient.iter().zip(&d).map(|(g, di)| g * di).sum();
         let dphi = gd - merit.rho * viol_l1;
@@ -1266,11 +1275,7 @@ fn newton_iteration<D: Derivatives>(
     // search as it found it (a raised penalty there cut steps the plain
     // solve takes whole: roll 90° on 20 nodes and 4 segments went from 74
     // iterations to the limit of 200).
-    let zmax = inf_norm(&step.lambda).max(inf_norm(&step.mu));
-    let mut merit = Merit { rho: penalty.rho };
-    if merit.rho < 1.1 * zmax {
-        merit.rho = 2.0 * zmax;
-    }
+    let merit = penalty.for_multipliers(inf_norm(&step.lambda).max(inf_norm(&step.mu)));
     let phi0 = merit.value(ev.objective, viol_l1);
     let gd: f64 = ev.gradient.iter().zip(&step.d).map(|(g, d)| g * d).sum();
     let dphi = gd - merit.rho * viol_l1;
@@ -1284,24 +1289,24 @@ fn newton_iteration<D: Derivatives>(
         objective: te.objective,
         viol_inf: tv_inf,
     };
-    if acceptance.accepts(&on_line, target, 1.0) {
-        penalty.rho = merit.rho;
-        return Some((trial, step, held));
-    }
-    // The second-order correction with the same factors.
-    let mut residual = te.constraints[..tr.m_eq].to_vec();
-    residual.extend(held.iter().map(|&c| {
-        let (vals, norm) = tr.cones[c].values(&trial);
-        norm - vals[0]
-    }));
-    let delta = newton.correction(tr.n, &residual)?;
-    let corrected: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
-    let at = merit.at(tr, &corrected);
-    if !acceptance.accepts(&at, target, 1.0) {
-        return None;
-    }
-    penalty.rho = merit.rho;
-    Some((corrected, step, held))
+    let point = if acceptance.accepts(&on_line, target, 1.0) {
+        trial
+    } else {
+        // The second-order correction with the same factors.
+        let mut residual = te.constraints[..tr.m_eq].to_vec();
+        residual.extend(held.iter().map(|&c| {
+            let (vals, norm) = tr.cones[c].values(&trial);
+            norm - vals[0]
+        }));
+        let delta = newton.correction(tr.n, &residual)?;
+        let corrected: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
+        if !acceptance.accepts(&merit.at(tr, &corrected), target, 1.0) {
+            return None;
+        }
+        corrected
+    };
+    *penalty = merit;
+    Some((point, step, held))
 }
 
 /// Subproblem-format duals (all rows of `qp`) for a Newton step's
