@@ -38,8 +38,9 @@ pub struct BenchRow {
     pub total_ms: f64,
     /// Wall time per SQP iteration (ms).
     pub ms_per_iteration: f64,
-    /// Shares of the total (derivatives, Hessian, assembly, QP, line search).
-    pub share: [f64; 5],
+    /// Shares of the total (derivatives, Hessian, assembly, QP, line
+    /// search, Newton steps).
+    pub share: [f64; 6],
     /// Dense-free peak at the nodes (N·m·s).
     #[serde(rename = "peak_nodes_Nms")]
     pub peak_nodes_nms: f64,
@@ -123,6 +124,7 @@ pub fn measure(
             t.assembly / total,
             t.qp / total,
             t.line_search / total,
+            t.newton / total,
         ],
         peak_nodes_nms: plan.peak_nodes_nms(),
     }
@@ -140,7 +142,7 @@ pub fn soc_name(soc: SecondOrderCorrection) -> &'static str {
 /// Text table of rows.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut s = format!(
-        "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>8} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>12}\n",
+        "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>8} {:>5} {:>6} {:>10} {:>9}  {:>5} {:>5} {:>5} {:>5} {:>5} {:>6} {:>12}\n",
         "N",
         "K",
         "kkt",
@@ -158,11 +160,12 @@ pub fn table(rows: &[BenchRow]) -> String {
         "asm",
         "qp",
         "ls",
+        "newton",
         "peak N·m·s"
     );
     for r in rows {
         s += &format!(
-            "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>8} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>12.3}\n",
+            "{:>5} {:>4} {:>6} {:>4} {:>6} {:>8} {:<18} {:>8} {:>5} {:>6} {:>10.1} {:>9.2}  {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>4.0}% {:>5.0}% {:>12.3}\n",
             r.nodes,
             r.segments,
             r.kkt,
@@ -180,6 +183,7 @@ pub fn table(rows: &[BenchRow]) -> String {
             100.0 * r.share[2],
             100.0 * r.share[3],
             100.0 * r.share[4],
+            100.0 * r.share[5],
             r.peak_nodes_nms
         );
     }

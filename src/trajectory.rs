@@ -231,6 +231,7 @@ impl Report {
                 "assembly": s.timing.assembly,
                 "qp": s.timing.qp,
                 "line_search": s.timing.line_search,
+                "newton": s.timing.newton,
             },
         })
     }

@@ -204,6 +204,9 @@ fn defaults_fill_omitted_sections() {
     assert_eq!(p.nodes_per_segment.len(), 8);
     assert_eq!(p.constraints.mrp_norm_max, 1.0);
     assert_eq!(p.solver.max_iterations, 200);
+    // Active-set Newton steps on, the presolve left to the mesh size.
+    assert!(p.solver.newton);
+    assert_eq!(p.solver.presolve, None);
     assert!((p.maneuver.axis - nalgebra::Vector3::z()).norm() < 1e-15);
     assert!((p.maneuver.sigma_f[2] - (std::f64::consts::PI / 8.0).tan()).abs() < 1e-15);
 }

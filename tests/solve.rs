@@ -260,21 +260,22 @@ fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
     assert!(!out_dir.exists());
 }
 
-/// A rejected active-set Newton step (`solver.newton`) must leave the conic
-/// iteration as it found it: on roll 90° with 20 nodes on 4 segments every
-/// Newton step is rejected, and the penalty those steps once raised cut the
-/// conic steps until the iteration limit (200 against 74).
+/// A rejected active-set Newton step (`solver.newton`, on by default) must
+/// leave the conic iteration as it found it: on roll 90° with 20 nodes on 4
+/// segments every Newton step is rejected, and the penalty those steps once
+/// raised cut the conic steps until the iteration limit (200 against 74
+/// without Newton steps).
 #[test]
 fn rejected_newton_steps_leave_the_conic_iteration_alone() {
     let text = std::fs::read_to_string(root().join("problems/roll90.json")).unwrap();
     let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
-    spec["solver"]["newton"] = serde_json::json!(true);
+    spec["solver"]["newton"] = serde_json::json!(false);
     let out_dir = tmp("roll90newton");
     std::fs::create_dir_all(&out_dir).unwrap();
-    let newton_file = out_dir.join("roll90_newton.json");
-    std::fs::write(&newton_file, spec.to_string()).unwrap();
+    let plain_file = out_dir.join("roll90_plain.json");
+    std::fs::write(&plain_file, spec.to_string()).unwrap();
     let mut runs = Vec::new();
-    for file in [root().join("problems/roll90.json"), newton_file] {
+    for file in [plain_file, root().join("problems/roll90.json")] {
         let out = zpm(&[
             "solve",
             file.to_str().unwrap(),

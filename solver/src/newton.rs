@@ -14,23 +14,68 @@
 //!
 //! with each held cone linearised and its curvature `μ (I − n nᵀ)/‖v‖`
 //! (`n = v/‖v‖`) in `W`: the Newton step of the KKT conditions for that
-//! active set, whose new multipliers `ν = (λ, μ)` come with it. One sparse
-//! sparse LU factorisation per step (faer, partial pivoting: `W` is
-//! indefinite, and QDLDL, which does not pivot, met exact zero pivots on
-//! it even with the diagonal shifted by ±1e-9), sequential (the matrices
-//! are small), its symbolic part kept while the held cones are unchanged.
-//! A step whose cone multipliers turn negative says the active set is wrong
+//! active set, whose new multipliers `ν = (λ, μ)` come with it.
+//!
+//! `W` is indefinite, and an `LDLᵀ` that does not pivot (QDLDL) meets zero
+//! pivots on this matrix. The system is therefore solved in its
+//! augmented-Lagrangian form, which has the same solution:
+//!
+//! ```text
+//! [ W + ρAᵀA   Aᵀ  ] [ d ]   [ −∇f − ρAᵀr ]
+//! [ A         −εI  ] [ ν ] = [ −r         ]      (ε = 1e-9, refined to ε = 0)
+//! ```
+//!
+//! For `ρ` large enough `W + ρAᵀA` is positive definite exactly when `W` is
+//! on the null space of `A` (Debreu's lemma), the matrix is then
+//! quasi-definite and QDLDL factorises it stably in any order. The
+//! factorisation is accepted only with `n` positive pivots and none
+//! regularised (by Sylvester's law of inertia the reduced Hessian is then
+//! positive definite: the step is a minimiser's, not a saddle's); else
+//! `ρ` is raised a hundredfold, at most twice and only while the count of
+//! regularised pivots at least halves (an indefinite reduced Hessian keeps
+//! its count whatever `ρ` is), and then the step is refused. The
+//! pattern spans every cone (a cone not held has zero coefficients and the
+//! diagonal −1, so its multiplier is zero), so that one symbolic
+//! factorisation (AMD) serves the whole solve. Why not faer's sparse LU
+//! with partial pivoting, used before: at yaw 90° on 40 nodes and 8
+//! segments it took 2.3–4.6 ms per numeric factorisation and 2 ms per
+//! symbolic one (a new one whenever the held set changed); this takes
+//! 0.4 ms, plus 0.3–0.5 ms of iterative refinement.
+//!
+//! Where the held rows are linearly dependent the multipliers are not
+//! unique; along a one-dimensional null space they are moved to the
+//! nearest nonnegative ones (`nonnegative_along_null_direction`). A step
+//! whose cone multipliers are still negative says the active set is wrong
 //! and is not returned; the caller goes back to the conic subproblem.
 
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::reborrow::Reborrow;
-use faer::sparse::linalg::lu::{LuRef, NumericLu, SymbolicLu, factorize_symbolic_lu};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{Conj, MatMut, Par};
+use clarabel::algebra::CscMatrix;
+use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
 use crate::problem::Derivatives;
 use crate::sparse::Pattern;
 use crate::transcription::{Evaluation, Transcription};
+
+/// Dual regularisation `ε` of the factorised matrix (scaled units); the
+/// solution is refined to the unregularised system.
+const DUAL_REGULARISATION: f64 = 1e-9;
+/// First augmented-Lagrangian weight `ρ` (scaled units).
+const RHO_START: f64 = 1.0;
+/// Factor on `ρ` after a factorisation without the inertia of a minimum.
+const RHO_INCREASE: f64 = 100.0;
+/// Factorisations tried per step, at most (`ρ`, `100ρ`, `10⁴ρ`).
+const RHO_TRIES: usize = 3;
+/// Iterative refinement: at most this many corrections …
+const REFINE_MAX: usize = 10;
+/// … until the residual is this small relative to the right-hand side …
+const REFINE_TOL: f64 = 1e-14;
+/// … and a solve left above this is refused.
+const REFINE_ACCEPT: f64 = 1e-10;
+/// A direction `v` (`‖v‖∞ = 1`) with `‖Kv‖∞ ≤ this · max |K|` is taken as
+/// the KKT matrix's null direction …
+const NULL_DIRECTION_TOL: f64 = 1e-6;
+/// … if its primal part is below this (zero but for the regularisation's
+/// contamination: 2e-6 on the minimum-time problem).
+const NULL_PRIMAL_TOL: f64 = 1e-4;
 
 /// A Newton step and the multipliers it comes with.
 pub struct NewtonStep {
@@ -47,34 +92,105 @@ pub struct NewtonStep {
 pub enum NewtonFailure {
     /// Inequality rows, or a held cone at its tip (no gradient).
     Unsupported,
-    /// The factorisation failed or the result is not finite.
-    Singular,
+    /// No `ρ` tried gave a factorisation with the inertia of a minimum (the
+    /// reduced Hessian is not positive definite on this active set), or the
+    /// result is not finite or not accurate.
+    Indefinite,
     /// These positions of `held` got negative multipliers: the active set
     /// holds cones the solution does not.
     NegativeMultipliers(Vec<usize>),
 }
 
-/// The KKT pattern for one held set and its symbolic LU.
+/// The augmented KKT pattern over all cones and its symbolic factorisation,
+/// built at the first step.
 struct Structure {
-    held: Vec<usize>,
+    /// Upper triangle of the `(n + m + cones)²` matrix.
     pattern: Pattern,
-    symbolic_matrix: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicLu<usize>,
+    /// Stored position of each diagonal entry.
+    diagonal: Vec<usize>,
+    /// Positions in the Jacobian's values of each equality row's entries.
+    eq_rows: Vec<Vec<usize>>,
+    factor: QDLDLFactorisation<f64>,
 }
 
-/// Newton steps with the symbolic factorisation kept while the held cones
-/// are unchanged, and the last numeric factorisation for corrections.
-#[derive(Default)]
+/// The last accepted factorisation's system, for corrections.
+struct Factored {
+    /// `ρ` it was built with.
+    rho: f64,
+    /// Stored values of the unregularised matrix.
+    values: Vec<f64>,
+    /// The rows of `A` as `(column, row of the KKT matrix, value)`.
+    a_entries: Vec<(usize, usize, f64)>,
+    /// The held cones.
+    held: Vec<usize>,
+}
+
+/// Newton steps on one symbolic factorisation for the whole solve, and the
+/// last numeric one for corrections.
 pub struct NewtonSolver {
     structure: Option<Structure>,
-    numeric: Option<NumericLu<usize, f64>>,
+    factored: Option<Factored>,
+    rho: f64,
+    /// The exact Hessian's values at the last `(y, λ)`: a step retried with
+    /// fewer cones (negative multipliers) is at the same point.
+    hessian: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+}
+
+impl Default for NewtonSolver {
+    fn default() -> Self {
+        Self {
+            structure: None,
+            factored: None,
+            rho: RHO_START,
+            hessian: None,
+        }
+    }
+}
+
+/// The matrix's entries in a fixed order (the same for every call on one
+/// transcription, whatever the held set): `base` values, and the `AᵀA`
+/// entries `gram` (to be multiplied by `ρ`), on the same triplets.
+struct Triplets {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    base: Vec<f64>,
+    gram: Vec<f64>,
+    a_entries: Vec<(usize, usize, f64)>,
+}
+
+impl Triplets {
+    fn push(&mut self, r: usize, c: usize, base: f64, gram: f64) {
+        let (r, c) = if r <= c { (r, c) } else { (c, r) };
+        self.rows.push(r);
+        self.cols.push(c);
+        self.base.push(base);
+        self.gram.push(gram);
+    }
+
+    /// One row `a` of `A` (entries `(column, value)`, duplicates allowed)
+    /// at KKT row `row`: its `Aᵀ` block and its `aaᵀ` in `AᵀA`.
+    fn constraint_row(&mut self, row: usize, a: &[(usize, f64)]) {
+        for &(c, v) in a {
+            self.push(c, row, v, 0.0);
+            self.a_entries.push((c, row, v));
+        }
+        // Every ordered pair with the first column not after the second:
+        // distinct columns once, a repeated column's cross terms twice.
+        for &(c1, v1) in a {
+            for &(c2, v2) in a {
+                if c1 <= c2 {
+                    self.push(c1, c2, 0.0, v1 * v2);
+                }
+            }
+        }
+    }
 }
 
 impl NewtonSolver {
     /// The Newton step at `y` for the equality rows and the cones `held`
-    /// (indices into the transcription's cones), with the multipliers
-    /// `lambda` (constraint rows) and `mu` (held cones) of the last step in
-    /// the Hessian.
+    /// (ascending indices into the transcription's cones), with the
+    /// multipliers `lambda` (constraint rows) and `mu` (held cones) of the
+    /// last step in the Hessian.
     pub fn step<D: Derivatives>(
         &mut self,
         tr: &mut Transcription<'_, D>,
@@ -84,66 +200,59 @@ impl NewtonSolver {
         held: &[usize],
         mu: &[f64],
     ) -> Result<NewtonStep, NewtonFailure> {
-        self.numeric = None;
+        self.factored = None;
         if tr.m_ineq > 0 {
             return Err(NewtonFailure::Unsupported);
         }
-        let (n, m) = (tr.n, tr.m_eq);
-        let size = n + m + held.len();
-        let (rows, cols, vals, mut rhs) = assemble(tr, ev, y, lambda, held, mu)?;
-        if self.structure.as_ref().is_none_or(|s| s.held != held) {
-            self.structure = None;
-            let pattern = Pattern::new(size, size, &rows, &cols);
-            // Pattern's columns hold sorted, distinct rows.
-            let symbolic_matrix = SymbolicSparseColMat::new_checked(
-                size,
-                size,
-                pattern.colptr.clone(),
-                None,
-                pattern.rowval.clone(),
-            );
-            let symbolic = factorize_symbolic_lu(symbolic_matrix.rb(), Default::default())
-                .map_err(|_| NewtonFailure::Singular)?;
-            self.structure = Some(Structure {
-                held: held.to_vec(),
-                pattern,
-                symbolic_matrix,
-                symbolic,
-            });
+        let (n, m, nc) = (tr.n, tr.m_eq, tr.cones.len());
+        let fresh = self
+            .hessian
+            .as_ref()
+            .is_some_and(|(hy, hl, _)| hy.as_slice() == y && hl.as_slice() == lambda);
+        if !fresh {
+            self.hessian = Some((y.to_vec(), lambda.to_vec(), tr.exact_hessian(y, lambda)));
         }
-        let st = self.structure.as_ref().ok_or(NewtonFailure::Singular)?;
-        let mut values = vec![0.0; st.pattern.nnz()];
-        st.pattern.fill(&vals, &mut values);
-        let matrix = SparseColMatRef::new(st.symbolic_matrix.rb(), &values);
-        let mut numeric = NumericLu::new();
-        let mut buf = MemBuffer::new(
-            st.symbolic
-                .factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default())
-                .or(st.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
-        );
-        let stack = MemStack::new(&mut buf);
-        let lu = st
-            .symbolic
-            .factorize_numeric_lu(&mut numeric, matrix, Par::Seq, stack, Default::default())
-            .map_err(|_| NewtonFailure::Singular)?;
-        lu.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut rhs, size, 1),
-            Par::Seq,
-            stack,
-        );
-        if !rhs.iter().all(|v| v.is_finite()) {
-            return Err(NewtonFailure::Singular);
+        let hv = &self.hessian.as_ref().ok_or(NewtonFailure::Indefinite)?.2;
+        if self.structure.is_none() {
+            self.structure = Some(build_structure(tr, ev, y, hv)?);
         }
-        self.numeric = Some(numeric);
-        let mu_new = rhs[n + m..].to_vec();
+        let st = self.structure.as_mut().ok_or(NewtonFailure::Indefinite)?;
+        let (trip, b2) = assemble(tr, ev, y, hv, held, mu, &st.eq_rows)?;
+        let mut base = vec![0.0; st.pattern.nnz()];
+        let mut gram = vec![0.0; st.pattern.nnz()];
+        st.pattern.fill(&trip.base, &mut base);
+        st.pattern.fill(&trip.gram, &mut gram);
+        let shifted = shifted_rows(n, m, held, nc);
+        let b1: Vec<f64> = ev.gradient.iter().map(|g| -g).collect();
+        let system = System {
+            base: &base,
+            gram: &gram,
+            shifted: &shifted,
+            a_entries: &trip.a_entries,
+            b1: &b1,
+            b2: &b2,
+        };
+        let (mut x, rho, values) =
+            solve_augmented(st, &system, self.rho).ok_or(NewtonFailure::Indefinite)?;
+        self.rho = rho;
+        let held_rows: Vec<usize> = held.iter().map(|&c| n + m + c).collect();
+        if held_rows.iter().any(|&r| x[r] < 0.0) {
+            nonnegative_along_null_direction(st, &values, &held_rows, n, &mut x);
+        }
+        let mu_new: Vec<f64> = held_rows.iter().map(|&r| x[r]).collect();
+        self.factored = Some(Factored {
+            rho,
+            values,
+            a_entries: trip.a_entries,
+            held: held.to_vec(),
+        });
         let negative: Vec<usize> = (0..mu_new.len()).filter(|&j| mu_new[j] < 0.0).collect();
         if !negative.is_empty() {
             return Err(NewtonFailure::NegativeMultipliers(negative));
         }
         Ok(NewtonStep {
-            d: rhs[..n].to_vec(),
-            lambda: rhs[n..n + m].to_vec(),
+            d: x[..n].to_vec(),
+            lambda: x[n..n + m].to_vec(),
             mu: mu_new,
         })
     }
@@ -152,91 +261,439 @@ impl NewtonSolver {
     /// `W`, for the residuals `r` of the equality rows and the held cones
     /// (in that order) at `y + d` of the last step: one more solve with
     /// its factors, for `n` variables.
-    pub fn correction(&self, n: usize, residuals: &[f64]) -> Option<Vec<f64>> {
-        let (st, numeric) = (self.structure.as_ref()?, self.numeric.as_ref()?);
-        let size = n + residuals.len();
-        let mut rhs = vec![0.0; n];
-        rhs.extend(residuals.iter().map(|r| -r));
-        let mut buf = MemBuffer::new(st.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
-        // `numeric` was factorised with `st.symbolic`: `step` replaces
-        // both together.
-        let lu = LuRef::new_unchecked(&st.symbolic, numeric);
-        lu.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut rhs, size, 1),
-            Par::Seq,
-            MemStack::new(&mut buf),
-        );
-        rhs.truncate(n);
-        rhs.iter().all(|v| v.is_finite()).then_some(rhs)
+    pub fn correction(&mut self, n: usize, residuals: &[f64]) -> Option<Vec<f64>> {
+        let (st, fa) = (self.structure.as_mut()?, self.factored.as_ref()?);
+        let size = st.pattern.ncols;
+        let m = residuals.len().checked_sub(fa.held.len())?;
+        let mut b2 = vec![0.0; size - n];
+        for (r, v) in residuals[..m].iter().enumerate() {
+            b2[r] = -v;
+        }
+        for (j, &c) in fa.held.iter().enumerate() {
+            b2[m + c] = -residuals[m + j];
+        }
+        let rhs = augmented_rhs(n, &vec![0.0; n], &b2, &fa.a_entries, fa.rho);
+        // `factor` holds the factorisation of `fa.values` (regularised):
+        // `step` replaces both together.
+        let x = refined_solve(&mut st.factor, &st.pattern, &fa.values, rhs)?;
+        Some(x[..n].to_vec())
     }
 }
 
-/// The KKT matrix as triplets (both triangles, the full diagonal, in an
-/// order fixed by the held set) and the right-hand side.
-type Assembled = (Vec<usize>, Vec<usize>, Vec<f64>, Vec<f64>);
+/// Where the active set's rows are linearly dependent (the KKT matrix is
+/// singular: LICQ fails), the multipliers are not unique, and the
+/// regularised solve returns the ones of least norm, which may be negative
+/// where nonnegative ones exist. If the null space is one direction `v`
+/// (`Aᵀv = 0`, found by one solve with the regularised factors, which
+/// magnify it by `1/ε`), move `x` along it to the nonnegative held-cone
+/// multipliers (rows `held_rows`) nearest to it, if there are any. Why:
+/// the planar minimum-time problem (`solver/tests/min_time_cone.rs`) holds
+/// its 12 cones with 64 equalities on 85 variables with one dependency
+/// (the smallest singular value of `A` is 1.6e-8); its least-norm cone
+/// multipliers are negative on 8 of the 12 nodes, nonnegative ones exist.
+fn nonnegative_along_null_direction(
+    st: &mut Structure,
+    values: &[f64],
+    held_rows: &[usize],
+    n: usize,
+    x: &mut [f64],
+) {
+    let size = st.pattern.ncols;
+    // A fixed right-hand side on the dual rows, not orthogonal to any
+    // particular direction.
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut v: Vec<f64> = (0..size)
+        .map(|i| if i < n { 0.0 } else { probe(&mut state) })
+        .collect();
+    st.factor.solve(&mut v);
+    let scale = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    if !scale.is_finite() || scale == 0.0 {
+        return;
+    }
+    v.iter_mut().for_each(|a| *a /= scale);
+    // A null direction: `K v ≈ 0` (relative to ‖K‖ ≥ its largest entry)
+    // and no primal part (the reduced Hessian is positive definite).
+    let mut kv = vec![0.0; size];
+    symmetric_residual(&st.pattern, values, &v, &vec![0.0; size], &mut kv);
+    let k_max = values.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let kv_max = kv.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let primal = v[..n].iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    if kv_max > NULL_DIRECTION_TOL * k_max || primal > NULL_PRIMAL_TOL {
+        return;
+    }
+    // The interval of t with x_r + t v_r ≥ 0 on every held row.
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for &r in held_rows {
+        if v[r] > 0.0 {
+            lo = lo.max(-x[r] / v[r]);
+        } else if v[r] < 0.0 {
+            hi = hi.min(-x[r] / v[r]);
+        } else if x[r] < 0.0 {
+            return;
+        }
+    }
+    if lo > hi {
+        return;
+    }
+    let t = if lo > 0.0 { lo } else { hi.min(0.0) };
+    // The multipliers only: the step itself is unique.
+    x[n..]
+        .iter_mut()
+        .zip(&v[n..])
+        .for_each(|(a, b)| *a += t * b);
+}
 
-fn assemble<D: Derivatives>(
-    tr: &mut Transcription<'_, D>,
+/// Deterministic pseudo-random numbers in ±[0.5, 1].
+fn probe(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let u = ((*state >> 11) as f64) / ((1u64 << 53) as f64);
+    if u < 0.5 { -0.5 - u } else { u }
+}
+
+/// Rows whose diagonal carries `−ε`: the equality rows and the held cones
+/// (a cone not held has the exact diagonal −1).
+fn shifted_rows(n: usize, m: usize, held: &[usize], cones: usize) -> Vec<bool> {
+    let mut shifted = vec![false; n + m + cones];
+    shifted[n..n + m].iter_mut().for_each(|s| *s = true);
+    for &c in held {
+        shifted[n + m + c] = true;
+    }
+    shifted
+}
+
+/// The pattern (every cone held), its diagonal and the symbolic
+/// factorisation, with the equality rows grouped.
+fn build_structure<D: Derivatives>(
+    tr: &Transcription<'_, D>,
     ev: &Evaluation,
     y: &[f64],
-    lambda: &[f64],
+    hessian: &[f64],
+) -> Result<Structure, NewtonFailure> {
+    let (n, m, nc) = (tr.n, tr.m_eq, tr.cones.len());
+    let size = n + m + nc;
+    let mut eq_rows = vec![Vec::new(); m];
+    for (k, &r) in tr.jac_rows.iter().enumerate() {
+        if r < m {
+            eq_rows[r].push(k);
+        }
+    }
+    let (trip, _) = assemble(tr, ev, y, hessian, &[], &[], &eq_rows)?;
+    Structure::new(Pattern::new(size, size, &trip.rows, &trip.cols), n, eq_rows)
+}
+
+impl Structure {
+    /// The symbolic factorisation (AMD) of an upper-triangle pattern that
+    /// holds every diagonal entry, the first `n` rows primal (positive
+    /// pivots expected), the others dual (negative).
+    fn new(pattern: Pattern, n: usize, eq_rows: Vec<Vec<usize>>) -> Result<Self, NewtonFailure> {
+        let size = pattern.ncols;
+        // Pattern's columns hold sorted, distinct rows of the upper
+        // triangle, and every diagonal entry is pushed: each column ends
+        // at it.
+        let diagonal: Vec<usize> = (0..size).map(|c| pattern.colptr[c + 1] - 1).collect();
+        if diagonal
+            .iter()
+            .enumerate()
+            .any(|(c, &k)| pattern.rowval.get(k) != Some(&c))
+        {
+            return Err(NewtonFailure::Indefinite);
+        }
+        let matrix = CscMatrix::new(
+            size,
+            size,
+            pattern.colptr.clone(),
+            pattern.rowval.clone(),
+            vec![1.0; pattern.nnz()],
+        );
+        let signs: Vec<i8> = (0..size).map(|i| if i < n { 1 } else { -1 }).collect();
+        let settings = QDLDLSettingsBuilder::default()
+            .logical(true)
+            .Dsigns(signs)
+            .build()
+            .map_err(|_| NewtonFailure::Indefinite)?;
+        let factor = QDLDLFactorisation::new(&matrix, Some(settings))
+            .map_err(|_| NewtonFailure::Indefinite)?;
+        Ok(Self {
+            pattern,
+            diagonal,
+            eq_rows,
+            factor,
+        })
+    }
+}
+
+/// One augmented system: stored values `base + ρ gram` on the structure's
+/// pattern (upper triangle, unregularised), the rows whose diagonal gets
+/// `−ε` in the factorisation, the rows of `A` as `(column, KKT row, value)`,
+/// and the right-hand side `(b₁, b₂)` of the unaugmented system.
+struct System<'a> {
+    base: &'a [f64],
+    gram: &'a [f64],
+    shifted: &'a [bool],
+    a_entries: &'a [(usize, usize, f64)],
+    b1: &'a [f64],
+    b2: &'a [f64],
+}
+
+/// Solve `system` for `ρ = rho, 100 rho, 10⁴ rho` until a factorisation has
+/// the inertia of a minimum (`n = b₁.len()` positive pivots, none
+/// regularised) and the refined solution is accurate: the solution, its
+/// `ρ` and the stored values it factorised; `None` if no `ρ` did.
+fn solve_augmented(
+    st: &mut Structure,
+    system: &System<'_>,
+    rho: f64,
+) -> Option<(Vec<f64>, f64, Vec<f64>)> {
+    let n = system.b1.len();
+    let mut rho = rho;
+    let mut last_regularised = usize::MAX;
+    for _ in 0..RHO_TRIES {
+        let values: Vec<f64> = system
+            .base
+            .iter()
+            .zip(system.gram)
+            .map(|(b, g)| b + rho * g)
+            .collect();
+        let mut regularised = values.clone();
+        for (i, &s) in system.shifted.iter().enumerate() {
+            if s {
+                regularised[st.diagonal[i]] -= DUAL_REGULARISATION;
+            }
+        }
+        let all: Vec<usize> = (0..regularised.len()).collect();
+        st.factor.update_values(&all, &regularised);
+        let minimum = st.factor.refactor().is_ok()
+            && st.factor.regularize_count() == 0
+            && st.factor.positive_inertia() == n;
+        if minimum {
+            let rhs = augmented_rhs(n, system.b1, system.b2, system.a_entries, rho);
+            if let Some(x) = refined_solve(&mut st.factor, &st.pattern, &values, rhs) {
+                return Some((x, rho, values));
+            }
+        }
+        // A larger ρ removes wrong-signed pivots that come from `W + ρAᵀA`
+        // not being definite yet; those from an indefinite reduced Hessian
+        // stay whatever ρ is. Stop unless the count at least halved (at
+        // yaw 90° 40/8 the refused steps kept 8 at every ρ; on one segment
+        // of 40 nodes each try costs 12 ms).
+        let count = st.factor.regularize_count();
+        if count > 0 && 2 * count > last_regularised {
+            return None;
+        }
+        last_regularised = count;
+        rho *= RHO_INCREASE;
+    }
+    None
+}
+
+/// `(b₁ + ρ Aᵀ b₂, b₂)`.
+fn augmented_rhs(
+    n: usize,
+    b1: &[f64],
+    b2: &[f64],
+    a_entries: &[(usize, usize, f64)],
+    rho: f64,
+) -> Vec<f64> {
+    let mut rhs = b1.to_vec();
+    for &(c, row, a) in a_entries {
+        rhs[c] += rho * a * b2[row - n];
+    }
+    rhs.extend_from_slice(b2);
+    rhs
+}
+
+/// Solve with the factors, refined on the unregularised matrix (`values`,
+/// upper triangle on `pattern`); `None` unless finite and accurate to
+/// [`REFINE_ACCEPT`].
+fn refined_solve(
+    factor: &mut QDLDLFactorisation<f64>,
+    pattern: &Pattern,
+    values: &[f64],
+    rhs: Vec<f64>,
+) -> Option<Vec<f64>> {
+    let scale = rhs
+        .iter()
+        .fold(0.0f64, |a, v| a.max(v.abs()))
+        .max(f64::MIN_POSITIVE);
+    let mut x = rhs.clone();
+    factor.solve(&mut x);
+    let mut residual = vec![0.0; x.len()];
+    for _ in 0..=REFINE_MAX {
+        symmetric_residual(pattern, values, &x, &rhs, &mut residual);
+        let err = residual.iter().fold(
+            0.0f64,
+            |a, v| if v.is_nan() { f64::NAN } else { a.max(v.abs()) },
+        );
+        if !err.is_finite() {
+            return None;
+        }
+        if err <= REFINE_TOL * scale {
+            return Some(x);
+        }
+        factor.solve(&mut residual);
+        x.iter_mut().zip(&residual).for_each(|(a, e)| *a += e);
+    }
+    symmetric_residual(pattern, values, &x, &rhs, &mut residual);
+    let err = residual.iter().fold(
+        0.0f64,
+        |a, v| if v.is_nan() { f64::NAN } else { a.max(v.abs()) },
+    );
+    (err <= REFINE_ACCEPT * scale).then_some(x)
+}
+
+/// `out = b − M x` for the symmetric `M` stored as its upper triangle.
+fn symmetric_residual(pattern: &Pattern, values: &[f64], x: &[f64], b: &[f64], out: &mut [f64]) {
+    out.copy_from_slice(b);
+    for c in 0..pattern.ncols {
+        for k in pattern.colptr[c]..pattern.colptr[c + 1] {
+            let r = pattern.rowval[k];
+            out[r] -= values[k] * x[c];
+            if r != c {
+                out[c] -= values[k] * x[r];
+            }
+        }
+    }
+}
+
+/// The matrix's triplets for the exact Hessian's values `hessian` and the
+/// held cones `held` (ascending) with multipliers `mu`, and
+/// `b₂ = −(c_E, ‖v‖ − t on held cones, 0 on others)`.
+fn assemble<D: Derivatives>(
+    tr: &Transcription<'_, D>,
+    ev: &Evaluation,
+    y: &[f64],
+    hessian: &[f64],
     held: &[usize],
     mu: &[f64],
-) -> Result<Assembled, NewtonFailure> {
-    let (n, m) = (tr.n, tr.m_eq);
-    let size = n + m + held.len();
-    let hv = tr.exact_hessian(y, lambda);
-    let (hr, hc) = tr.exact_hessian_pattern();
-    let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-    let mut sym = |r: usize, c: usize, v: f64| {
-        rows.push(r);
-        cols.push(c);
-        vals.push(v);
-        if r != c {
-            rows.push(c);
-            cols.push(r);
-            vals.push(v);
-        }
+    eq_rows: &[Vec<usize>],
+) -> Result<(Triplets, Vec<f64>), NewtonFailure> {
+    let (n, m, nc) = (tr.n, tr.m_eq, tr.cones.len());
+    let mut trip = Triplets {
+        rows: Vec::new(),
+        cols: Vec::new(),
+        base: Vec::new(),
+        gram: Vec::new(),
+        a_entries: Vec::new(),
     };
-    for ((&r, &c), &v) in hr.iter().zip(hc).zip(&hv) {
-        sym(r, c, v);
+    let (hr, hc) = tr.exact_hessian_pattern();
+    for ((&r, &c), &v) in hr.iter().zip(hc).zip(hessian) {
+        trip.push(r, c, v, 0.0);
     }
-    for (k, (&r, &c)) in tr.jac_rows.iter().zip(&tr.jac_cols).enumerate() {
-        if r < m {
-            sym(c, n + r, ev.jacobian[k]);
-        }
+    let mut b2: Vec<f64> = ev.constraints[..m].iter().map(|c| -c).collect();
+    b2.resize(m + nc, 0.0);
+    let mut row: Vec<(usize, f64)> = Vec::new();
+    for (r, ks) in eq_rows.iter().enumerate() {
+        row.clear();
+        row.extend(ks.iter().map(|&k| (tr.jac_cols[k], ev.jacobian[k])));
+        trip.constraint_row(n + r, &row);
     }
-    let mut rhs: Vec<f64> = ev.gradient.iter().map(|g| -g).collect();
-    rhs.extend(ev.constraints[..m].iter().map(|c| -c));
-    for (j, (&cone, &mu_j)) in held.iter().zip(mu).enumerate() {
-        let inst = &tr.cones[cone];
+    let mut mu_of = vec![None; nc];
+    for (&c, &m_c) in held.iter().zip(mu) {
+        mu_of[c] = Some(m_c);
+    }
+    for (c, inst) in tr.cones.iter().enumerate() {
         let (cv, norm) = inst.values(y);
-        if norm <= f64::EPSILON * cv[0].abs().max(1.0) {
+        let at_tip = norm <= f64::EPSILON * cv[0].abs().max(1.0);
+        let held_mu = mu_of[c];
+        if held_mu.is_some() && at_tip {
             return Err(NewtonFailure::Unsupported);
         }
-        // Gradient of ‖v‖ − t: Σ nᵢ aᵢ − a₀, and the curvature
-        // μ/‖v‖ Σᵢₖ (δᵢₖ − nᵢnₖ) aᵢ aₖᵀ over the rows of v.
-        let row = n + m + j;
-        let nv: Vec<f64> = cv[1..].iter().map(|v| v / norm).collect();
-        for &(c, a) in &inst.rows[0] {
-            sym(c, row, -a);
-        }
+        // Gradient of ‖v‖ − t: Σ nᵢ aᵢ − a₀ (zero for a cone not held), and
+        // the curvature μ/‖v‖ Σᵢₖ (δᵢₖ − nᵢnₖ) aᵢ aₖᵀ over the rows of v.
+        let (nv, w): (Vec<f64>, f64) = match held_mu {
+            Some(m_c) => (
+                cv[1..].iter().map(|v| v / norm).collect(),
+                m_c.max(0.0) / norm,
+            ),
+            None => (vec![0.0; cv.len() - 1], 0.0),
+        };
+        let on = if held_mu.is_some() { 1.0 } else { 0.0 };
+        row.clear();
+        row.extend(inst.rows[0].iter().map(|&(col, a)| (col, -on * a)));
         for (i, ai) in inst.rows[1..].iter().enumerate() {
-            for &(c, a) in ai {
-                sym(c, row, nv[i] * a);
+            row.extend(ai.iter().map(|&(col, a)| (col, nv[i] * a)));
+        }
+        trip.constraint_row(n + m + c, &row);
+        for (i, ai) in inst.rows[1..].iter().enumerate() {
+            for (k, ak) in inst.rows[1..].iter().enumerate() {
+                let coef = w * (f64::from(u8::from(i == k)) - nv[i] * nv[k]);
+                for &(c1, a1) in ai {
+                    for &(c2, a2) in ak {
+                        if c1 <= c2 {
+                            trip.push(c1, c2, coef * a1 * a2, 0.0);
+                        }
+                    }
+                }
             }
         }
-        // Both orders are visited: one triangle each.
-        inst.curvature(y, mu_j, |c1, c2, v| {
-            if c1 <= c2 {
-                sym(c1, c2, v);
-            }
-        });
-        rhs.push(-(norm - cv[0]));
+        if held_mu.is_some() {
+            b2[m + c] = -(norm - cv[0]);
+        }
     }
-    for i in 0..size {
-        sym(i, i, 0.0);
+    for i in 0..n + m + nc {
+        let unheld_cone = i >= n + m && mu_of[i - n - m].is_none();
+        trip.push(i, i, if unheld_cone { -1.0 } else { 0.0 }, 0.0);
     }
-    Ok((rows, cols, vals, rhs))
+    Ok((trip, b2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The augmented solve of `[W aᵀ; a 0] x = b` for `W = diag(w₁, w₂)`,
+    /// `a = (0, 1)`: the structure, then the solution (or `None`) and `ρ`.
+    fn solve_2x2(w: [f64; 2], b: [f64; 3]) -> Option<(Vec<f64>, f64)> {
+        // Upper triangle: W's diagonal, a's entry (1, 2), the dual diagonal.
+        let rows = [0, 1, 1, 2];
+        let cols = [0, 1, 2, 2];
+        let pattern = Pattern::new(3, 3, &rows, &cols);
+        let mut st = Structure::new(pattern, 2, Vec::new()).ok()?;
+        let a_entries = [(1, 2, 1.0)];
+        let mut tri = Triplets {
+            rows: Vec::new(),
+            cols: Vec::new(),
+            base: Vec::new(),
+            gram: Vec::new(),
+            a_entries: Vec::new(),
+        };
+        tri.push(0, 0, w[0], 0.0);
+        tri.push(1, 1, w[1], 1.0); // aᵀa
+        tri.push(1, 2, 1.0, 0.0);
+        tri.push(2, 2, 0.0, 0.0);
+        let mut base = vec![0.0; st.pattern.nnz()];
+        let mut gram = vec![0.0; st.pattern.nnz()];
+        st.pattern.fill(&tri.base, &mut base);
+        st.pattern.fill(&tri.gram, &mut gram);
+        let system = System {
+            base: &base,
+            gram: &gram,
+            shifted: &[false, false, true],
+            a_entries: &a_entries,
+            b1: &b[..2],
+            b2: &b[2..],
+        };
+        solve_augmented(&mut st, &system, RHO_START).map(|(x, rho, _)| (x, rho))
+    }
+
+    #[test]
+    fn indefinite_w_positive_on_the_null_space_is_solved_exactly() {
+        // W = diag(2, −1): indefinite, but 2 > 0 on a's null space x₂ = 0.
+        // Exact solution of 2x₁ = 3, −x₂ + ν = 1, x₂ = 0.5: (1.5, 0.5, 1.5).
+        let (x, rho) = solve_2x2([2.0, -1.0], [3.0, 1.0, 0.5]).expect("a minimum's inertia");
+        for (got, want) in x.iter().zip([1.5, 0.5, 1.5]) {
+            assert!((got - want).abs() <= 1e-13, "{x:?}");
+        }
+        // ρ = 1 leaves W + ρaᵀa = diag(2, 0) singular: it must have been raised.
+        assert!(rho > RHO_START, "{rho}");
+    }
+
+    #[test]
+    fn negative_curvature_on_the_null_space_is_refused() {
+        // W = diag(−2, 1): the reduced Hessian is −2, a saddle of the
+        // equality-constrained model, which no ρ makes a minimum.
+        assert!(solve_2x2([-2.0, 1.0], [3.0, 1.0, 0.5]).is_none());
+    }
 }

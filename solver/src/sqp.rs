@@ -244,6 +244,9 @@ pub struct Timing {
     pub qp: f64,
     /// Line search function evaluations.
     pub line_search: f64,
+    /// Active-set Newton steps ([`crate::newton`]): their Hessians,
+    /// factorisations, solves and merit tests, taken or not.
+    pub newton: f64,
     /// Everything.
     pub total: f64,
 }
@@ -256,6 +259,7 @@ impl Timing {
         self.assembly += other.assembly;
         self.qp += other.qp;
         self.line_search += other.line_search;
+        self.newton += other.newton;
         self.total += other.total;
     }
 }
@@ -788,7 +792,7 @@ pub fn solve<D: Derivatives>(
                     &mut merit,
                     settings,
                 );
-                run.timing.line_search += clock.elapsed().as_secs_f64();
+                run.timing.newton += clock.elapsed().as_secs_f64();
                 if taken.is_none() {
                     newton_below = 0.1 * last_kkt;
                 }

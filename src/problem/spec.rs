@@ -321,9 +321,11 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub kkt_refinement: bool,
     /// Active-set Newton steps near the solution (`zpm_solver::newton`,
-    /// from KKT 1e-3); default false: fewer iterations on some problems,
-    /// but each step costs about 1.5 subproblems (measured in the README).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    /// from KKT 1e-3); default true: `reproduce` gives the same statuses
+    /// and peaks in fewer iterations (yaw 180° on 40 nodes: 17 against
+    /// 108), and a step costs about a third of a subproblem (measured in
+    /// the README). `false` turns them off.
+    #[serde(default = "default_newton")]
     pub newton: bool,
 }
 
@@ -352,6 +354,10 @@ fn default_max_iterations() -> usize {
     200
 }
 
+fn default_newton() -> bool {
+    true
+}
+
 impl Default for SolverSpec {
     fn default() -> Self {
         Self {
@@ -360,7 +366,7 @@ impl Default for SolverSpec {
             hessian: HessianSpec::default(),
             presolve: None,
             kkt_refinement: false,
-            newton: false,
+            newton: default_newton(),
         }
     }
 }
