@@ -70,11 +70,10 @@ const REFINE_MAX: usize = 10;
 const REFINE_TOL: f64 = 1e-14;
 /// … and a solve left above this is refused.
 const REFINE_ACCEPT: f64 = 1e-10;
-/// A direction `v` (`‖v‖∞ = 1`) with `‖Kv‖∞ ≤ this · max |K|` is taken as
-/// the KKT matrix's null direction …
-const NULL_DIRECTION_TOL: f64 = 1e-6;
-/// … if its primal part is below this (zero but for the regularisation's
-/// contamination: 2e-6 on the minimum-time problem).
+/// Inverse iterations for the KKT matrix's null direction …
+const NULL_ITERATIONS: usize = 3;
+/// … whose primal part (`‖v‖∞ = 1`) must be below this (2e-6 on the
+/// minimum-time problem, whose `A` has the singular value 1.6e-8).
 const NULL_PRIMAL_TOL: f64 = 1e-4;
 
 /// A Newton step and the multipliers it comes with.
@@ -134,15 +133,20 @@ pub struct NewtonSolver {
     /// The exact Hessian's values at the last `(y, λ)`: a step retried with
     /// fewer cones (negative multipliers) is at the same point.
     hessian: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+    /// Scaled stationarity a move of the multipliers along a near-null
+    /// direction may cost: half the SQP's KKT tolerance.
+    stationarity_budget: f64,
 }
 
-impl Default for NewtonSolver {
-    fn default() -> Self {
+impl NewtonSolver {
+    /// Newton steps for an SQP with KKT tolerance `tolerance`.
+    pub fn new(tolerance: f64) -> Self {
         Self {
             structure: None,
             factored: None,
             rho: RHO_START,
             hessian: None,
+            stationarity_budget: 0.5 * tolerance,
         }
     }
 }
@@ -237,7 +241,9 @@ impl NewtonSolver {
         self.rho = rho;
         let held_rows: Vec<usize> = held.iter().map(|&c| n + m + c).collect();
         if held_rows.iter().any(|&r| x[r] < 0.0) {
-            nonnegative_along_null_direction(st, &values, &held_rows, n, &mut x);
+            let rhs = augmented_rhs(n, &b1, &b2, &trip.a_entries, rho);
+            let budget = self.stationarity_budget;
+            nonnegative_along_null_direction(st, &values, &held_rows, n, &rhs, budget, &mut x);
         }
         let mu_new: Vec<f64> = held_rows.iter().map(|&r| x[r]).collect();
         self.factored = Some(Factored {
@@ -284,9 +290,10 @@ impl NewtonSolver {
 /// singular: LICQ fails), the multipliers are not unique, and the
 /// regularised solve returns the ones of least norm, which may be negative
 /// where nonnegative ones exist. If the null space is one direction `v`
-/// (`Aᵀv = 0`, found by one solve with the regularised factors, which
-/// magnify it by `1/ε`), move `x` along it to the nonnegative held-cone
-/// multipliers (rows `held_rows`) nearest to it, if there are any. Why:
+/// (`Aᵀv = 0`, found by inverse iteration with the regularised factors,
+/// which magnify it by `1/ε`), move `x` along it to the nonnegative
+/// held-cone multipliers (rows `held_rows`) nearest to it, if there are any
+/// and the system `K x = rhs` still holds. Why:
 /// the planar minimum-time problem (`solver/tests/min_time_cone.rs`) holds
 /// its 12 cones with 64 equalities on 85 variables with one dependency
 /// (the smallest singular value of `A` is 1.6e-8); its least-norm cone
@@ -296,29 +303,30 @@ fn nonnegative_along_null_direction(
     values: &[f64],
     held_rows: &[usize],
     n: usize,
+    rhs: &[f64],
+    budget: f64,
     x: &mut [f64],
 ) {
     let size = st.pattern.ncols;
-    // A fixed right-hand side on the dual rows, not orthogonal to any
-    // particular direction.
+    // Inverse iteration from a fixed vector on the dual rows: each solve
+    // magnifies the null direction by 1/ε over the others.
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let mut v: Vec<f64> = (0..size)
         .map(|i| if i < n { 0.0 } else { probe(&mut state) })
         .collect();
-    st.factor.solve(&mut v);
-    let scale = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    if !scale.is_finite() || scale == 0.0 {
-        return;
+    for _ in 0..NULL_ITERATIONS {
+        st.factor.solve(&mut v);
+        let scale = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        if !scale.is_finite() || scale == 0.0 {
+            return;
+        }
+        v.iter_mut().for_each(|a| *a /= scale);
     }
-    v.iter_mut().for_each(|a| *a /= scale);
-    // A null direction: `K v ≈ 0` (relative to ‖K‖ ≥ its largest entry)
-    // and no primal part (the reduced Hessian is positive definite).
-    let mut kv = vec![0.0; size];
-    symmetric_residual(&st.pattern, values, &v, &vec![0.0; size], &mut kv);
-    let k_max = values.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    let kv_max = kv.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    // A null direction has no primal part (the reduced Hessian is
+    // positive definite); a near-null one (`A` nearly rank-deficient) a
+    // small one.
     let primal = v[..n].iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    if kv_max > NULL_DIRECTION_TOL * k_max || primal > NULL_PRIMAL_TOL {
+    if primal > NULL_PRIMAL_TOL {
         return;
     }
     // The interval of t with x_r + t v_r ≥ 0 on every held row.
@@ -336,11 +344,30 @@ fn nonnegative_along_null_direction(
         return;
     }
     let t = if lo > 0.0 { lo } else { hi.min(0.0) };
-    // The multipliers only: the step itself is unique.
-    x[n..]
+    // The multipliers only (the step itself is unique), and only if the
+    // move costs at most `budget` in stationarity (the primal rows'
+    // residual, scaled as the SQP's convergence test scales it) and
+    // nothing in the constraint rows: along a direction that is only
+    // nearly null the multipliers' sign is bought with stationarity (pitch
+    // 90° on 20 nodes and 4 segments stalled at stationarity 2.3e-8, with
+    // Newton steps of 1e-15, until this test).
+    let mut moved = x.to_vec();
+    moved[n..]
         .iter_mut()
         .zip(&v[n..])
         .for_each(|(a, b)| *a += t * b);
+    let mut residual = vec![0.0; size];
+    symmetric_residual(&st.pattern, values, &moved, rhs, &mut residual);
+    let scale = rhs
+        .iter()
+        .fold(0.0f64, |a, b| a.max(b.abs()))
+        .max(f64::MIN_POSITIVE);
+    let multiplier_scale = moved[n..].iter().fold(100.0f64, |a, b| a.max(b.abs())) / 100.0;
+    let stationarity = residual[..n].iter().fold(0.0f64, |a, b| a.max(b.abs())) / multiplier_scale;
+    let feasibility = residual[n..].iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    if stationarity <= budget && feasibility <= REFINE_ACCEPT * scale {
+        x.copy_from_slice(&moved);
+    }
 }
 
 /// Deterministic pseudo-random numbers in ±[0.5, 1].

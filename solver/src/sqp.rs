@@ -89,6 +89,14 @@ const INEXACT_QP_FACTOR: f64 = 1e-3;
 /// multipliers near the solution made Bryson–Denham stall at 1e-6.
 const INEXACT_KKT_MIN: f64 = 1e-4;
 
+/// Iterations after a Newton step that was not taken before the next is
+/// tried, if the KKT residual has not fallen tenfold by then. Why: the
+/// conic iteration can stall just above the tolerance (roll 90° gg on 80
+/// nodes and 16 segments: stationarity 7e-8 for 100 iterations, to the
+/// limit), where one Newton step finishes it (KKT 1.1e-7 → 2.3e-9, converged
+/// in 93 iterations); 5 and 20 gave 91 and 109.
+const NEWTON_RETRY: usize = 10;
+
 /// The curvature in the subproblem Hessian (always convexified per node
 /// block by eigenvalue clipping).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -659,9 +667,10 @@ pub fn solve<D: Derivatives>(
     let mut last_held: Option<Vec<usize>> = None;
     let mut newton_set: Option<(Vec<usize>, Vec<f64>)> = None;
     // After a failed Newton step, no other until the KKT residual is ten
-    // times smaller than it was then.
+    // times smaller than it was then, or `NEWTON_RETRY` iterations later.
     let mut newton_below = f64::INFINITY;
-    let mut newton = NewtonSolver::default();
+    let mut newton_failed_at = 0usize;
+    let mut newton = NewtonSolver::new(settings.tolerance);
     // The cones the last subproblem held, with their multipliers (for
     // the exact curvature, `HessianModel::Exact`).
     let mut held_cones: Vec<(usize, f64)> = Vec::new();
@@ -795,6 +804,7 @@ pub fn solve<D: Derivatives>(
                 run.timing.newton += clock.elapsed().as_secs_f64();
                 if taken.is_none() {
                     newton_below = 0.1 * last_kkt;
+                    newton_failed_at = iter;
                 }
                 if let Some((y_new, step, held)) = taken {
                     run.record(
@@ -958,6 +968,9 @@ pub fn solve<D: Derivatives>(
             let held: Vec<usize> = (0..active.cones.len())
                 .filter(|&i| active.cones[i])
                 .collect();
+            if iter >= newton_failed_at + NEWTON_RETRY {
+                newton_below = f64::INFINITY;
+            }
             let ready = last_kkt < t.min(newton_below)
                 && !active.rows.iter().any(|&a| a)
                 && last_held.as_ref() == Some(&held);
