@@ -53,7 +53,7 @@ use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
 use crate::problem::Derivatives;
 use crate::sparse::Pattern;
-use crate::transcription::{Evaluation, Transcription};
+use crate::transcription::{Evaluation, Transcription, unit_random};
 
 /// Dual regularisation `ε` of the factorised matrix (scaled units); the
 /// solution is refined to the unregularised system.
@@ -101,14 +101,15 @@ pub enum NewtonFailure {
 }
 
 /// The augmented KKT pattern over all cones and its symbolic factorisation,
-/// built at the first step.
+/// built from the first step's triplets (their order does not depend on
+/// the held set).
 struct Structure {
     /// Upper triangle of the `(n + m + cones)²` matrix.
     pattern: Pattern,
     /// Stored position of each diagonal entry.
     diagonal: Vec<usize>,
-    /// Positions in the Jacobian's values of each equality row's entries.
-    eq_rows: Vec<Vec<usize>>,
+    /// Every stored position (QDLDL's value updates take a list).
+    positions: Vec<usize>,
     factor: QDLDLFactorisation<f64>,
 }
 
@@ -128,6 +129,8 @@ struct Factored {
 /// last numeric one for corrections.
 pub struct NewtonSolver {
     structure: Option<Structure>,
+    /// Positions in the Jacobian's values of each equality row's entries.
+    eq_rows: Option<Vec<Vec<usize>>>,
     factored: Option<Factored>,
     rho: f64,
     /// The exact Hessian's values at the last `(y, λ)`: a step retried with
@@ -143,6 +146,7 @@ impl NewtonSolver {
     pub fn new(tolerance: f64) -> Self {
         Self {
             structure: None,
+            eq_rows: None,
             factored: None,
             rho: RHO_START,
             hessian: None,
@@ -217,11 +221,14 @@ impl NewtonSolver {
             self.hessian = Some((y.to_vec(), lambda.to_vec(), tr.exact_hessian(y, lambda)));
         }
         let hv = &self.hessian.as_ref().ok_or(NewtonFailure::Indefinite)?.2;
+        let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr));
+        let (trip, b2) = assemble(tr, ev, y, hv, held, mu, eq_rows)?;
         if self.structure.is_none() {
-            self.structure = Some(build_structure(tr, ev, y, hv)?);
+            let size = n + m + nc;
+            let pattern = Pattern::new(size, size, &trip.rows, &trip.cols);
+            self.structure = Some(Structure::new(pattern, n)?);
         }
         let st = self.structure.as_mut().ok_or(NewtonFailure::Indefinite)?;
-        let (trip, b2) = assemble(tr, ev, y, hv, held, mu, &st.eq_rows)?;
         let mut base = vec![0.0; st.pattern.nnz()];
         let mut gram = vec![0.0; st.pattern.nnz()];
         st.pattern.fill(&trip.base, &mut base);
@@ -293,7 +300,7 @@ impl NewtonSolver {
 /// (`Aᵀv = 0`, found by inverse iteration with the regularised factors,
 /// which magnify it by `1/ε`), move `x` along it to the nonnegative
 /// held-cone multipliers (rows `held_rows`) nearest to it, if there are any
-/// and the system `K x = rhs` still holds. Why:
+/// and the move costs at most `budget` in stationarity. Why:
 /// the planar minimum-time problem (`solver/tests/min_time_cone.rs`) holds
 /// its 12 cones with 64 equalities on 85 variables with one dependency
 /// (the smallest singular value of `A` is 1.6e-8); its least-norm cone
@@ -316,7 +323,7 @@ fn nonnegative_along_null_direction(
         .collect();
     for _ in 0..NULL_ITERATIONS {
         st.factor.solve(&mut v);
-        let scale = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let scale = max_abs(&v);
         if !scale.is_finite() || scale == 0.0 {
             return;
         }
@@ -325,7 +332,7 @@ fn nonnegative_along_null_direction(
     // A null direction has no primal part (the reduced Hessian is
     // positive definite); a near-null one (`A` nearly rank-deficient) a
     // small one.
-    let primal = v[..n].iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let primal = max_abs(&v[..n]);
     if primal > NULL_PRIMAL_TOL {
         return;
     }
@@ -358,13 +365,10 @@ fn nonnegative_along_null_direction(
         .for_each(|(a, b)| *a += t * b);
     let mut residual = vec![0.0; size];
     symmetric_residual(&st.pattern, values, &moved, rhs, &mut residual);
-    let scale = rhs
-        .iter()
-        .fold(0.0f64, |a, b| a.max(b.abs()))
-        .max(f64::MIN_POSITIVE);
-    let multiplier_scale = moved[n..].iter().fold(100.0f64, |a, b| a.max(b.abs())) / 100.0;
-    let stationarity = residual[..n].iter().fold(0.0f64, |a, b| a.max(b.abs())) / multiplier_scale;
-    let feasibility = residual[n..].iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let scale = max_abs(rhs).max(f64::MIN_POSITIVE);
+    let multiplier_scale = max_abs(&moved[n..]).max(100.0) / 100.0;
+    let stationarity = max_abs(&residual[..n]) / multiplier_scale;
+    let feasibility = max_abs(&residual[n..]);
     if stationarity <= budget && feasibility <= REFINE_ACCEPT * scale {
         x.copy_from_slice(&moved);
     }
@@ -372,10 +376,7 @@ fn nonnegative_along_null_direction(
 
 /// Deterministic pseudo-random numbers in ±[0.5, 1].
 fn probe(state: &mut u64) -> f64 {
-    *state = state
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let u = ((*state >> 11) as f64) / ((1u64 << 53) as f64);
+    let u = unit_random(state);
     if u < 0.5 { -0.5 - u } else { u }
 }
 
@@ -390,31 +391,22 @@ fn shifted_rows(n: usize, m: usize, held: &[usize], cones: usize) -> Vec<bool> {
     shifted
 }
 
-/// The pattern (every cone held), its diagonal and the symbolic
-/// factorisation, with the equality rows grouped.
-fn build_structure<D: Derivatives>(
-    tr: &Transcription<'_, D>,
-    ev: &Evaluation,
-    y: &[f64],
-    hessian: &[f64],
-) -> Result<Structure, NewtonFailure> {
-    let (n, m, nc) = (tr.n, tr.m_eq, tr.cones.len());
-    let size = n + m + nc;
-    let mut eq_rows = vec![Vec::new(); m];
+/// Positions in the Jacobian's values of each equality row's entries.
+fn equality_rows<D: Derivatives>(tr: &Transcription<'_, D>) -> Vec<Vec<usize>> {
+    let mut eq_rows = vec![Vec::new(); tr.m_eq];
     for (k, &r) in tr.jac_rows.iter().enumerate() {
-        if r < m {
+        if r < tr.m_eq {
             eq_rows[r].push(k);
         }
     }
-    let (trip, _) = assemble(tr, ev, y, hessian, &[], &[], &eq_rows)?;
-    Structure::new(Pattern::new(size, size, &trip.rows, &trip.cols), n, eq_rows)
+    eq_rows
 }
 
 impl Structure {
     /// The symbolic factorisation (AMD) of an upper-triangle pattern that
     /// holds every diagonal entry, the first `n` rows primal (positive
     /// pivots expected), the others dual (negative).
-    fn new(pattern: Pattern, n: usize, eq_rows: Vec<Vec<usize>>) -> Result<Self, NewtonFailure> {
+    fn new(pattern: Pattern, n: usize) -> Result<Self, NewtonFailure> {
         let size = pattern.ncols;
         // Pattern's columns hold sorted, distinct rows of the upper
         // triangle, and every diagonal entry is pushed: each column ends
@@ -443,9 +435,9 @@ impl Structure {
         let factor = QDLDLFactorisation::new(&matrix, Some(settings))
             .map_err(|_| NewtonFailure::Indefinite)?;
         Ok(Self {
+            positions: (0..pattern.nnz()).collect(),
             pattern,
             diagonal,
-            eq_rows,
             factor,
         })
     }
@@ -489,8 +481,7 @@ fn solve_augmented(
                 regularised[st.diagonal[i]] -= DUAL_REGULARISATION;
             }
         }
-        let all: Vec<usize> = (0..regularised.len()).collect();
-        st.factor.update_values(&all, &regularised);
+        st.factor.update_values(&st.positions, &regularised);
         let minimum = st.factor.refactor().is_ok()
             && st.factor.regularize_count() == 0
             && st.factor.positive_inertia() == n;
@@ -540,19 +531,13 @@ fn refined_solve(
     values: &[f64],
     rhs: Vec<f64>,
 ) -> Option<Vec<f64>> {
-    let scale = rhs
-        .iter()
-        .fold(0.0f64, |a, v| a.max(v.abs()))
-        .max(f64::MIN_POSITIVE);
+    let scale = max_abs(&rhs).max(f64::MIN_POSITIVE);
     let mut x = rhs.clone();
     factor.solve(&mut x);
     let mut residual = vec![0.0; x.len()];
     for _ in 0..=REFINE_MAX {
         symmetric_residual(pattern, values, &x, &rhs, &mut residual);
-        let err = residual.iter().fold(
-            0.0f64,
-            |a, v| if v.is_nan() { f64::NAN } else { a.max(v.abs()) },
-        );
+        let err = max_abs(&residual);
         if !err.is_finite() {
             return None;
         }
@@ -563,11 +548,15 @@ fn refined_solve(
         x.iter_mut().zip(&residual).for_each(|(a, e)| *a += e);
     }
     symmetric_residual(pattern, values, &x, &rhs, &mut residual);
-    let err = residual.iter().fold(
+    (max_abs(&residual) <= REFINE_ACCEPT * scale).then_some(x)
+}
+
+/// `max |vᵢ|`, NaN if any entry is NaN.
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(
         0.0f64,
-        |a, v| if v.is_nan() { f64::NAN } else { a.max(v.abs()) },
-    );
-    (err <= REFINE_ACCEPT * scale).then_some(x)
+        |a, x| if x.is_nan() { f64::NAN } else { a.max(x.abs()) },
+    )
 }
 
 /// `out = b − M x` for the symmetric `M` stored as its upper triangle.
@@ -628,13 +617,10 @@ fn assemble<D: Derivatives>(
             return Err(NewtonFailure::Unsupported);
         }
         // Gradient of ‖v‖ − t: Σ nᵢ aᵢ − a₀ (zero for a cone not held), and
-        // the curvature μ/‖v‖ Σᵢₖ (δᵢₖ − nᵢnₖ) aᵢ aₖᵀ over the rows of v.
-        let (nv, w): (Vec<f64>, f64) = match held_mu {
-            Some(m_c) => (
-                cv[1..].iter().map(|v| v / norm).collect(),
-                m_c.max(0.0) / norm,
-            ),
-            None => (vec![0.0; cv.len() - 1], 0.0),
+        // the curvature (zeros for a cone not held: the same entries).
+        let nv: Vec<f64> = match held_mu {
+            Some(_) => cv[1..].iter().map(|v| v / norm).collect(),
+            None => vec![0.0; cv.len() - 1],
         };
         let on = if held_mu.is_some() { 1.0 } else { 0.0 };
         row.clear();
@@ -643,18 +629,12 @@ fn assemble<D: Derivatives>(
             row.extend(ai.iter().map(|&(col, a)| (col, nv[i] * a)));
         }
         trip.constraint_row(n + m + c, &row);
-        for (i, ai) in inst.rows[1..].iter().enumerate() {
-            for (k, ak) in inst.rows[1..].iter().enumerate() {
-                let coef = w * (f64::from(u8::from(i == k)) - nv[i] * nv[k]);
-                for &(c1, a1) in ai {
-                    for &(c2, a2) in ak {
-                        if c1 <= c2 {
-                            trip.push(c1, c2, coef * a1 * a2, 0.0);
-                        }
-                    }
-                }
+        // Both orders are visited: one triangle each.
+        inst.curvature(y, held_mu.unwrap_or(0.0), |c1, c2, v| {
+            if c1 <= c2 {
+                trip.push(c1, c2, v, 0.0);
             }
-        }
+        });
         if held_mu.is_some() {
             b2[m + c] = -(norm - cv[0]);
         }
@@ -677,7 +657,7 @@ mod tests {
         let rows = [0, 1, 1, 2];
         let cols = [0, 1, 2, 2];
         let pattern = Pattern::new(3, 3, &rows, &cols);
-        let mut st = Structure::new(pattern, 2, Vec::new()).ok()?;
+        let mut st = Structure::new(pattern, 2).ok()?;
         let a_entries = [(1, 2, 1.0)];
         let mut tri = Triplets {
             rows: Vec::new(),

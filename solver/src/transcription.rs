@@ -89,15 +89,15 @@ impl ConeInstance {
     /// `y` (`n = v/‖v‖`, `aᵢ` the `v` rows, `μ` clipped at 0) as
     /// `emit(column, column, value)` for every pair of row coefficients,
     /// both orders (duplicates to be summed); always the same entries, so
-    /// that a fixed pattern can hold them. Nothing at the tip (`‖v‖ = 0`,
-    /// where `‖v‖` has no curvature).
+    /// that a fixed pattern can hold them: zeros at the tip (`‖v‖ = 0`,
+    /// where `‖v‖` has no curvature) and for `μ = 0`.
     pub fn curvature(&self, y: &[f64], mu: f64, mut emit: impl FnMut(usize, usize, f64)) {
         let (vals, norm) = self.values(y);
-        if norm <= 0.0 {
-            return;
-        }
-        let nv: Vec<f64> = vals[1..].iter().map(|v| v / norm).collect();
-        let w = mu.max(0.0) / norm;
+        let (nv, w): (Vec<f64>, f64) = if norm > 0.0 && mu > 0.0 {
+            (vals[1..].iter().map(|v| v / norm).collect(), mu / norm)
+        } else {
+            (vec![0.0; vals.len() - 1], 0.0)
+        };
         for (i, ai) in self.rows[1..].iter().enumerate() {
             for (k, ak) in self.rows[1..].iter().enumerate() {
                 let coef = w * (f64::from(u8::from(i == k)) - nv[i] * nv[k]);
@@ -902,12 +902,18 @@ fn push_block(
     }
 }
 
-/// Deterministic pseudo-random numbers in ±[0.2, 1] for structure probes.
-fn probe_value(state: &mut u64) -> f64 {
+/// The next number in [0, 1) of a deterministic linear congruential
+/// sequence (structure probes, the Newton step's null-direction search).
+pub(crate) fn unit_random(state: &mut u64) -> f64 {
     *state = state
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
-    let u = ((*state >> 11) as f64) / ((1u64 << 53) as f64);
+    ((*state >> 11) as f64) / ((1u64 << 53) as f64)
+}
+
+/// Deterministic pseudo-random numbers in ±[0.2, 1] for structure probes.
+fn probe_value(state: &mut u64) -> f64 {
+    let u = unit_random(state);
     let r = 0.2 + 0.8 * u;
     if (*state >> 7) & 1 == 0 { r } else { -r }
 }
