@@ -275,9 +275,11 @@ pub fn guess(p: &Problem, units: &Units, kind: GuessKind) -> Guess {
 /// 2e-4 N·m·s, 5 iterations instead of 10–11.)
 pub const AUTO_PRESOLVE_SEGMENTS: usize = 32;
 
-/// KKT residual below which `solver.newton` starts the active-set Newton
-/// steps (`zpm_solver::Settings::newton_kkt`).
-pub const NEWTON_KKT: f64 = 1e-3;
+/// KKT residual below which `solver.newton` tries the active-set Newton
+/// steps (`zpm_solver::Settings::newton_kkt`). 1e-3 took yaw 90° at 40/8
+/// 15 iterations against 12 (its Newton steps then start at iteration 11
+/// instead of 9), and as many as 1e-2 on the other meshes measured (README).
+pub const NEWTON_KKT: f64 = 1e-2;
 
 /// SQP settings from the problem file's `solver` section.
 pub fn settings(p: &Problem, verbose: bool) -> Settings {

@@ -31,8 +31,8 @@
 //! exceeds its slack.
 
 use crate::problem::Derivatives;
-use crate::qp::QpBackend;
-use crate::sparse::SpdSystem;
+use crate::qp::{ActiveSet, QpBackend};
+use crate::sparse::{SpdFactors, SpdSystem};
 use crate::transcription::Transcription;
 
 /// The subproblem at `y` and its solution, as the correction needs them.
@@ -76,17 +76,33 @@ struct Structure {
 }
 
 /// The least-squares correction with its structure, built at the first
-/// correction.
+/// correction, and the factors of the last one (for
+/// [`LeastSquaresCorrection::repeat`]).
 #[derive(Default)]
 pub struct LeastSquaresCorrection {
     /// `None` before the first correction; `Some(None)` if the symbolic
     /// factorisation failed.
     structure: Option<Option<Structure>>,
+    last: Option<Factored>,
+}
+
+/// What a repeated correction reuses from the last one.
+struct Factored {
+    factors: SpdFactors,
+    /// Coefficients of `A` (the structure's entries; zero on rows not held).
+    coef: Vec<f64>,
+    /// `M⁻¹`'s diagonal.
+    inv: Vec<f64>,
+    /// Rows held: equalities, inequalities, then one per cone.
+    held: Vec<bool>,
+    /// `‖d‖∞` of the step being corrected.
+    step_size: f64,
 }
 
 impl LeastSquaresCorrection {
     /// The correction `δ` (scaled variables) for `step`, given the
-    /// constraint values at `y + d`. `None` when the system is singular or
+    /// constraint values at `y + d`, over the rows the subproblem held
+    /// ([`QpBackend::active_set`]). `None` when the system is singular or
     /// the correction is larger than the step (then it is not a
     /// second-order term).
     pub fn correct<D: Derivatives>(
@@ -96,10 +112,67 @@ impl LeastSquaresCorrection {
         step: &Step<'_>,
         trial_constraints: &[f64],
     ) -> Option<Vec<f64>> {
+        let active = qp.active_set(step.d, step.z);
+        let bounds: Vec<usize> = (0..active.rows.len() - tr.m_ineq)
+            .map(|k| qp.bound_variable(k))
+            .collect();
+        self.correct_held(tr, &active, &bounds, step, trial_constraints)
+    }
+
+    /// The correction over every equality and the cones `cones` (one flag
+    /// per cone), no inequality or bound: the rows an equality-constrained
+    /// (Newton) step holds. `step.z` is not used.
+    pub fn correct_on_cones<D: Derivatives>(
+        &mut self,
+        tr: &Transcription<'_, D>,
+        cones: &[bool],
+        step: &Step<'_>,
+        trial_constraints: &[f64],
+    ) -> Option<Vec<f64>> {
+        let active = ActiveSet {
+            rows: vec![false; tr.m_ineq],
+            cones: cones.to_vec(),
+        };
+        self.correct_held(tr, &active, &[], step, trial_constraints)
+    }
+
+    /// One more correction of the last corrected step, from the point
+    /// `point` it reached (constraint values `constraints` there), with
+    /// the last correction's factors: a simplified Newton iteration on the
+    /// held rows, for constraints whose curvature one correction does not
+    /// remove. `None` under [`LeastSquaresCorrection::correct`]'s
+    /// conditions, or if there was no last correction.
+    pub fn repeat<D: Derivatives>(
+        &mut self,
+        tr: &Transcription<'_, D>,
+        point: &[f64],
+        constraints: &[f64],
+    ) -> Option<Vec<f64>> {
+        let st = self.structure.as_ref()?.as_ref()?;
+        let last = self.last.as_ref()?;
+        let mut w: Vec<f64> = constraints[..tr.m_eq + tr.m_ineq].to_vec();
+        w.extend(tr.cones.iter().map(|cone| {
+            let (vals, norm) = cone.values(point);
+            norm - vals[0]
+        }));
+        st.delta(tr.n, last, w)
+    }
+
+    /// The correction over the rows of `active` (bound rows on the
+    /// variables `bound_variables`), factors kept for
+    /// [`LeastSquaresCorrection::repeat`].
+    fn correct_held<D: Derivatives>(
+        &mut self,
+        tr: &Transcription<'_, D>,
+        active: &ActiveSet,
+        bound_variables: &[usize],
+        step: &Step<'_>,
+        trial_constraints: &[f64],
+    ) -> Option<Vec<f64>> {
+        self.last = None;
         let n = tr.n;
-        let (y, d, z) = (step.y, step.d, step.z);
+        let (y, d) = (step.y, step.d);
         let trial: Vec<f64> = y.iter().zip(d).map(|(a, b)| a + b).collect();
-        let active = qp.active_set(d, z);
         // M⁻¹ from the Hessian's diagonal (the proximal term keeps it
         // positive); variables held at a bound get 0: they are not moved.
         let mut inv: Vec<f64> = step
@@ -109,7 +182,7 @@ impl LeastSquaresCorrection {
             .collect();
         for (k, &held) in active.rows[tr.m_ineq..].iter().enumerate() {
             if held {
-                inv[qp.bound_variable(k)] = 0.0;
+                inv[bound_variables[k]] = 0.0;
             }
         }
 
@@ -129,15 +202,9 @@ impl LeastSquaresCorrection {
             .get_or_insert_with(|| Structure::new(tr))
             .as_ref()?;
 
-        // Residuals r: constraint rows, then ‖v‖ − t per cone; zero on a
-        // row not held.
+        // Residuals r: constraint rows, then ‖v‖ − t per cone.
         let mut residual: Vec<f64> = trial_constraints[..tr.m_eq + tr.m_ineq].to_vec();
         residual.extend(cone_vals.iter().map(|(vals, norm)| norm - vals[0]));
-        for (r, h) in residual.iter_mut().zip(&held) {
-            if !h {
-                *r = 0.0;
-            }
-        }
         // Coefficients of A: Jacobian values, and the gradient of ‖v‖ − t
         // (weight −1 on t's row, vᵢ/‖v‖ on the others); zero on a row not
         // held.
@@ -164,21 +231,37 @@ impl LeastSquaresCorrection {
         let scale = products.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let unit = if scale > 0.0 { scale } else { 1.0 };
         products.extend(held.iter().map(|&h| if h { 0.0 } else { unit }));
-        let mut w = residual;
-        st.system
-            .solve_in_place(&products, 1e-12, f64::MIN_POSITIVE, &mut w)?;
-        // δ = −M⁻¹ Aᵀ w.
-        let mut delta = vec![0.0; n];
-        for (&(r, c, _), a) in st.entries.iter().zip(&coef) {
-            delta[c] -= inv[c] * a * w[r];
-        }
-        let step_size = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let size = delta.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        (size.is_finite() && size <= step_size).then_some(delta)
+        let factors = st.system.factorize(&products, 1e-12, f64::MIN_POSITIVE)?;
+        let last = self.last.insert(Factored {
+            factors,
+            coef,
+            inv,
+            held,
+            step_size: d.iter().fold(0.0f64, |a, v| a.max(v.abs())),
+        });
+        st.delta(n, last, residual)
     }
 }
 
 impl Structure {
+    /// `δ = −M⁻¹ Aᵀ (A M⁻¹ Aᵀ)⁻¹ r` with the factors of `last`, for the
+    /// residuals `r` of every row (zeroed here on the rows not held);
+    /// `None` unless finite and at most the step's size.
+    fn delta(&self, n: usize, last: &Factored, mut w: Vec<f64>) -> Option<Vec<f64>> {
+        for (r, h) in w.iter_mut().zip(&last.held) {
+            if !h {
+                *r = 0.0;
+            }
+        }
+        last.factors.solve_in_place(&mut w);
+        let mut delta = vec![0.0; n];
+        for (&(r, c, _), a) in self.entries.iter().zip(&last.coef) {
+            delta[c] -= last.inv[c] * a * w[r];
+        }
+        let size = delta.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        (size.is_finite() && size <= last.step_size).then_some(delta)
+    }
+
     /// The structure over every equality, inequality and cone row; `None`
     /// if the symbolic factorisation fails.
     fn new<D: Derivatives>(tr: &Transcription<'_, D>) -> Option<Self> {

@@ -113,25 +113,11 @@ struct Structure {
     factor: QDLDLFactorisation<f64>,
 }
 
-/// The last accepted factorisation's system, for corrections.
-struct Factored {
-    /// `ρ` it was built with.
-    rho: f64,
-    /// Stored values of the unregularised matrix.
-    values: Vec<f64>,
-    /// The rows of `A` as `(column, row of the KKT matrix, value)`.
-    a_entries: Vec<(usize, usize, f64)>,
-    /// The held cones.
-    held: Vec<usize>,
-}
-
-/// Newton steps on one symbolic factorisation for the whole solve, and the
-/// last numeric one for corrections.
+/// Newton steps on one symbolic factorisation for the whole solve.
 pub struct NewtonSolver {
     structure: Option<Structure>,
     /// Positions in the Jacobian's values of each equality row's entries.
     eq_rows: Option<Vec<Vec<usize>>>,
-    factored: Option<Factored>,
     rho: f64,
     /// The exact Hessian's values at the last `(y, λ)`: a step retried with
     /// fewer cones (negative multipliers) is at the same point.
@@ -147,7 +133,6 @@ impl NewtonSolver {
         Self {
             structure: None,
             eq_rows: None,
-            factored: None,
             rho: RHO_START,
             hessian: None,
             stationarity_budget: 0.5 * tolerance,
@@ -208,7 +193,6 @@ impl NewtonSolver {
         held: &[usize],
         mu: &[f64],
     ) -> Result<NewtonStep, NewtonFailure> {
-        self.factored = None;
         if tr.m_ineq > 0 {
             return Err(NewtonFailure::Unsupported);
         }
@@ -253,12 +237,6 @@ impl NewtonSolver {
             nonnegative_along_null_direction(st, &values, &held_rows, n, &rhs, budget, &mut x);
         }
         let mu_new: Vec<f64> = held_rows.iter().map(|&r| x[r]).collect();
-        self.factored = Some(Factored {
-            rho,
-            values,
-            a_entries: trip.a_entries,
-            held: held.to_vec(),
-        });
         let negative: Vec<usize> = (0..mu_new.len()).filter(|&j| mu_new[j] < 0.0).collect();
         if !negative.is_empty() {
             return Err(NewtonFailure::NegativeMultipliers(negative));
@@ -268,28 +246,6 @@ impl NewtonSolver {
             lambda: x[n..n + m].to_vec(),
             mu: mu_new,
         })
-    }
-
-    /// The second-order correction `δ` with `A δ = −r` at least cost in
-    /// `W`, for the residuals `r` of the equality rows and the held cones
-    /// (in that order) at `y + d` of the last step: one more solve with
-    /// its factors, for `n` variables.
-    pub fn correction(&mut self, n: usize, residuals: &[f64]) -> Option<Vec<f64>> {
-        let (st, fa) = (self.structure.as_mut()?, self.factored.as_ref()?);
-        let size = st.pattern.ncols;
-        let m = residuals.len().checked_sub(fa.held.len())?;
-        let mut b2 = vec![0.0; size - n];
-        for (r, v) in residuals[..m].iter().enumerate() {
-            b2[r] = -v;
-        }
-        for (j, &c) in fa.held.iter().enumerate() {
-            b2[m + c] = -residuals[m + j];
-        }
-        let rhs = augmented_rhs(n, &vec![0.0; n], &b2, &fa.a_entries, fa.rho);
-        // `factor` holds the factorisation of `fa.values` (regularised):
-        // `step` replaces both together.
-        let x = refined_solve(&mut st.factor, &st.pattern, &fa.values, rhs)?;
-        Some(x[..n].to_vec())
     }
 }
 

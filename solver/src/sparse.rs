@@ -131,6 +131,20 @@ pub struct SpdSystem {
     symbolic: SymbolicLlt<usize>,
 }
 
+/// The numeric Cholesky factors of an [`SpdSystem`].
+pub struct SpdFactors {
+    m: usize,
+    llt: Llt<usize, f64>,
+}
+
+impl SpdFactors {
+    /// Solve with the factors, in place (`rhs` of length `m`).
+    pub fn solve_in_place(&self, rhs: &mut [f64]) {
+        self.llt
+            .solve_in_place(MatMut::from_column_major_slice_mut(rhs, self.m, 1));
+    }
+}
+
 impl SpdSystem {
     /// The system with upper-triangle triplets `(rows[k], cols[k])`,
     /// `rows[k] ≤ cols[k]`; `None` if the symbolic factorisation fails.
@@ -173,13 +187,26 @@ impl SpdSystem {
         floor: f64,
         rhs: &mut [f64],
     ) -> Option<()> {
+        self.factorize(triplet_values, relative, floor)?
+            .solve_in_place(rhs);
+        Some(())
+    }
+
+    /// The Cholesky factors of `S + δ I` (as [`SpdSystem::solve_in_place`]),
+    /// kept for several right-hand sides; `None` if the numeric
+    /// factorisation fails.
+    pub fn factorize(
+        &self,
+        triplet_values: &[f64],
+        relative: f64,
+        floor: f64,
+    ) -> Option<SpdFactors> {
         let scale = triplet_values
             .iter()
             .fold(0.0f64, |a, v| a.max(v.abs()))
             .max(floor);
         let llt = self.factor(triplet_values, relative * scale)?;
-        llt.solve_in_place(MatMut::from_column_major_slice_mut(rhs, self.m, 1));
-        Some(())
+        Some(SpdFactors { m: self.m, llt })
     }
 
     /// The Cholesky factorisation of `S + shift·I` (`S` from the triplet

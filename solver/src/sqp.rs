@@ -64,13 +64,12 @@ pub struct Settings {
     /// Solve first on a coarser mesh and start from its solution (grid
     /// sequencing, [`crate::presolve`]). `None`: start from the guess.
     pub presolve: Option<Presolve>,
-    /// Take active-set Newton steps ([`crate::newton`]) once a subproblem
-    /// with a KKT residual below this holds the same cones as the one
-    /// before it and no inequality or bound; back to the conic subproblem
-    /// when a step fails, and no other Newton step until the KKT residual
-    /// is ten times smaller. `None` (the default): conic subproblems only.
-    /// Measured in the README: fewer iterations on some ZPM problems, but
-    /// each step (exact Hessian, sparse LU) costs about 1.5 subproblems.
+    /// Take active-set Newton steps ([`crate::newton`]) on the cones a
+    /// subproblem with a KKT residual below this held, when it held no
+    /// inequality or bound; back to the conic subproblem when a step
+    /// fails, and after a failed step the next iteration is conic too.
+    /// `None` (the default): conic subproblems only. Measured in the
+    /// README: on the ZPM problems (1e-2) a third fewer iterations.
     pub newton_kkt: Option<f64>,
 }
 
@@ -89,13 +88,13 @@ const INEXACT_QP_FACTOR: f64 = 1e-3;
 /// multipliers near the solution made Bryson–Denham stall at 1e-6.
 const INEXACT_KKT_MIN: f64 = 1e-4;
 
-/// Iterations after a Newton step that was not taken before the next is
-/// tried, if the KKT residual has not fallen tenfold by then. Why: the
-/// conic iteration can stall just above the tolerance (roll 90° gg on 80
-/// nodes and 16 segments: stationarity 7e-8 for 100 iterations, to the
-/// limit), where one Newton step finishes it (KKT 1.1e-7 → 2.3e-9, converged
-/// in 93 iterations); 5 and 20 gave 91 and 109.
-const NEWTON_RETRY: usize = 10;
+/// Least-squares corrections of a Newton step, at most: each one from
+/// the point the last reached, with the same factors (a simplified Newton
+/// iteration on the constraints). One leaves most of the defects' curvature
+/// on the ZPM problems (roll 90° on 40 nodes and 8 segments: violation
+/// 1.1e-6 → 7e-8, and the merit rejects the step); three remove it (2.5e-5
+/// → 1.2e-7 → 6.6e-10); five took as many iterations as three.
+const NEWTON_CORRECTIONS: usize = 3;
 
 /// The curvature in the subproblem Hessian (always convexified per node
 /// block by eigenvalue clipping).
@@ -662,14 +661,13 @@ pub fn solve<D: Derivatives>(
     // Built at the first convergence test that needs it (`None` inside:
     // the symbolic factorisation failed).
     let mut fit: Option<Option<EqualityFit>> = None;
-    // The cones held by the last subproblem, and the held cones with their
-    // multipliers while Newton steps are taken.
-    let mut last_held: Option<Vec<usize>> = None;
+    // The cones to hold in the next Newton step, with their multipliers.
     let mut newton_set: Option<(Vec<usize>, Vec<f64>)> = None;
-    // After a failed Newton step, no other until the KKT residual is ten
-    // times smaller than it was then, or `NEWTON_RETRY` iterations later.
-    let mut newton_below = f64::INFINITY;
+    // The iteration of the last Newton step not taken.
     let mut newton_failed_at = 0usize;
+    // The subproblem Hessian's diagonal, the metric of the Newton step's
+    // least-squares corrections.
+    let mut newton_metric: Vec<f64> = Vec::new();
     let mut newton = NewtonSolver::new(settings.tolerance);
     // The cones the last subproblem held, with their multipliers (for
     // the exact curvature, `HessianModel::Exact`).
@@ -745,6 +743,9 @@ pub fn solve<D: Derivatives>(
                     tr.hessian(&y, &lam_h, prox, true)
                 }
             };
+            if settings.newton_kkt.is_some() {
+                newton_metric = diagonal(tr.n, &diagonals[which], &hess);
+            }
             let qp = &mut backends[which];
             if which == 1 {
                 let held: Vec<usize> = held_cones.iter().map(|&(j, _)| j).collect();
@@ -800,10 +801,10 @@ pub fn solve<D: Derivatives>(
                     (viol_l1, viol_inf),
                     &mut merit,
                     settings,
+                    (&mut correction, &newton_metric),
                 );
                 run.timing.newton += clock.elapsed().as_secs_f64();
                 if taken.is_none() {
-                    newton_below = 0.1 * last_kkt;
                     newton_failed_at = iter;
                 }
                 if let Some((y_new, step, held)) = taken {
@@ -960,21 +961,15 @@ pub fn solve<D: Derivatives>(
         let step_norm = inf_norm(&d);
         last_kkt = run.residuals.max();
         exact_gate.record(which == 1, last_kkt);
-        // Newton steps from the next iteration when this subproblem holds
-        // the cones the last one held, and no inequality or bound (only
-        // tracked when Newton steps are on).
+        // A Newton step at the next iteration on the cones this subproblem
+        // holds, if it holds no inequality or bound and this iteration did
+        // not follow a failed Newton step.
         let newton_next = settings.newton_kkt.and_then(|t| {
             let active = qp.active_set(&d, &z);
             let held: Vec<usize> = (0..active.cones.len())
                 .filter(|&i| active.cones[i])
                 .collect();
-            if iter >= newton_failed_at + NEWTON_RETRY {
-                newton_below = f64::INFINITY;
-            }
-            let ready = last_kkt < t.min(newton_below)
-                && !active.rows.iter().any(|&a| a)
-                && last_held.as_ref() == Some(&held);
-            last_held = Some(held.clone());
+            let ready = last_kkt < t && iter > newton_failed_at && !active.rows.iter().any(|&a| a);
             ready.then(|| {
                 let blocks = qp.cone_blocks();
                 let mu = held.iter().map(|&i| z[blocks[i].start]).collect();
@@ -1260,10 +1255,11 @@ fn stalled(log: &[IterationLog], window: usize) -> bool {
 
 /// One Newton iteration at `y` (ℓ1 and ∞-norm violations `viol_l1`,
 /// `viol_inf`) on the cones `held` with multipliers `mu`:
-/// the full step, or its second-order correction, if the merit accepts it
-/// (as a full subproblem step is judged). `None` sends the iteration back
-/// to the conic subproblem, with `penalty` unchanged; a step taken raises it
-/// to what the step's multipliers ask.
+/// the full step, or the point its least-squares corrections reach (in the
+/// metric `metric` of the last subproblem, up to [`NEWTON_CORRECTIONS`]),
+/// if the merit accepts it (as a full subproblem step is judged). `None`
+/// sends the iteration back to the conic subproblem, with `penalty`
+/// unchanged; a step taken raises it to what the step's multipliers ask.
 #[allow(clippy::too_many_arguments)]
 fn newton_iteration<D: Derivatives>(
     tr: &mut Transcription<'_, D>,
@@ -1275,6 +1271,7 @@ fn newton_iteration<D: Derivatives>(
     (viol_l1, viol_inf): (f64, f64),
     penalty: &mut Merit,
     settings: &Settings,
+    (correction, metric): (&mut LeastSquaresCorrection, &[f64]),
 ) -> Option<(Vec<f64>, NewtonStep, Vec<usize>)> {
     // Cones whose multipliers come out negative are released once (the
     // weakly held ones at the ends of an arc), and the step recomputed.
@@ -1309,15 +1306,36 @@ fn newton_iteration<D: Derivatives>(
     let point = if acceptance.accepts(&on_line, target, 1.0) {
         trial
     } else {
-        // The second-order correction with the same factors.
-        let mut residual = te.constraints[..tr.m_eq].to_vec();
-        residual.extend(held.iter().map(|&c| {
-            let (vals, norm) = tr.cones[c].values(&trial);
-            norm - vals[0]
-        }));
-        let delta = newton.correction(tr.n, &residual)?;
-        let corrected: Vec<f64> = trial.iter().zip(&delta).map(|(a, b)| a + b).collect();
-        if !acceptance.accepts(&merit.at(tr, &corrected), target, 1.0) {
+        // Second-order corrections over the equalities and the held cones.
+        let cones: Vec<bool> = (0..tr.cones.len()).map(|c| held.contains(&c)).collect();
+        let step_at = Step {
+            y,
+            d: &step.d,
+            z: &[],
+            jacobian: &ev.jacobian,
+            hessian_diagonal: metric,
+        };
+        let mut delta = correction.correct_on_cones(tr, &cones, &step_at, &te.constraints)?;
+        let mut corrected = trial;
+        let mut accepted = false;
+        for k in 1..=NEWTON_CORRECTIONS {
+            corrected.iter_mut().zip(&delta).for_each(|(a, b)| *a += b);
+            let ce = tr.evaluate(&corrected, false);
+            let (cv, cv_inf) = Merit::violation(tr, &ce.constraints, &corrected);
+            let at = Trial {
+                merit: merit.value(ce.objective, cv),
+                objective: ce.objective,
+                viol_inf: cv_inf,
+            };
+            if acceptance.accepts(&at, target, 1.0) {
+                accepted = true;
+                break;
+            }
+            if k < NEWTON_CORRECTIONS {
+                delta = correction.repeat(tr, &corrected, &ce.constraints)?;
+            }
+        }
+        if !accepted {
             return None;
         }
         corrected
