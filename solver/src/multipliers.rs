@@ -11,7 +11,7 @@
 
 use crate::problem::Derivatives;
 use crate::sparse::SpdSystem;
-use crate::transcription::{Evaluation, Transcription};
+use crate::transcription::Transcription;
 
 /// `J_E J_Eᵀ` on the transcription's fixed Jacobian pattern, with its
 /// symbolic Cholesky factorisation.
@@ -81,13 +81,4 @@ impl EqualityFit {
             .solve_in_place(&products, 1e-10, 1.0, &mut rhs)?;
         rhs.iter().all(|v| v.is_finite()).then_some(rhs)
     }
-}
-
-/// `λ_E = argmin ‖∇f + J_Eᵀ λ‖₂` at `ev` (equality rows only); `None` if
-/// the factorisation fails.
-pub fn least_squares_multipliers<D: Derivatives>(
-    tr: &Transcription<'_, D>,
-    ev: &Evaluation,
-) -> Option<Vec<f64>> {
-    EqualityFit::new(tr)?.fit(&ev.jacobian, &ev.gradient)
 }

@@ -142,22 +142,54 @@ impl NewtonSolver {
 
 /// The matrix's entries in a fixed order (the same for every call on one
 /// transcription, whatever the held set): `base` values, and the `AᵀA`
-/// entries `gram` (to be multiplied by `ρ`), on the same triplets.
-struct Triplets {
+/// entries `gram` (to be multiplied by `ρ`), on the same triplets. Without
+/// a pattern (the first assembly) they are kept as triplets, to build it;
+/// with one they are summed straight into its stored entries through its
+/// map, in the same order (the same sums as [`Pattern::fill`], without
+/// storing the triplets: at yaw 90° on 40 nodes and 8 segments the
+/// `AᵀA` products alone are most of them).
+struct Triplets<'p> {
+    /// The pattern's triplet-to-entry map, and the next triplet's index.
+    map: Option<(&'p [usize], usize)>,
+    /// Triplet rows and columns (only without a pattern).
     rows: Vec<usize>,
     cols: Vec<usize>,
+    /// Per triplet without a pattern, per stored entry with one.
     base: Vec<f64>,
     gram: Vec<f64>,
     a_entries: Vec<(usize, usize, f64)>,
 }
 
-impl Triplets {
+impl<'p> Triplets<'p> {
+    /// Empty triplets, summed into `pattern`'s entries if there is one.
+    fn new(pattern: Option<&'p Pattern>) -> Self {
+        let nnz = pattern.map_or(0, Pattern::nnz);
+        Self {
+            map: pattern.map(|p| (p.map.as_slice(), 0)),
+            rows: Vec::new(),
+            cols: Vec::new(),
+            base: vec![0.0; nnz],
+            gram: vec![0.0; nnz],
+            a_entries: Vec::new(),
+        }
+    }
+
     fn push(&mut self, r: usize, c: usize, base: f64, gram: f64) {
-        let (r, c) = if r <= c { (r, c) } else { (c, r) };
-        self.rows.push(r);
-        self.cols.push(c);
-        self.base.push(base);
-        self.gram.push(gram);
+        match &mut self.map {
+            Some((map, next)) => {
+                let p = map[*next];
+                *next += 1;
+                self.base[p] += base;
+                self.gram[p] += gram;
+            }
+            None => {
+                let (r, c) = if r <= c { (r, c) } else { (c, r) };
+                self.rows.push(r);
+                self.cols.push(c);
+                self.base.push(base);
+                self.gram.push(gram);
+            }
+        }
     }
 
     /// One row `a` of `A` (entries `(column, value)`, duplicates allowed)
@@ -206,24 +238,36 @@ impl NewtonSolver {
         }
         let hv = &self.hessian.as_ref().ok_or(NewtonFailure::Indefinite)?.2;
         let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr));
-        let (trip, b2) = assemble(tr, ev, y, hv, held, mu, eq_rows)?;
-        if self.structure.is_none() {
+        let pattern = self.structure.as_ref().map(|st| &st.pattern);
+        let (trip, b2) = assemble(Triplets::new(pattern), tr, ev, y, hv, held, mu, eq_rows)?;
+        let Triplets {
+            rows,
+            cols,
+            base,
+            gram,
+            a_entries,
+            ..
+        } = trip;
+        let (base, gram) = if self.structure.is_none() {
             let size = n + m + nc;
-            let pattern = Pattern::new(size, size, &trip.rows, &trip.cols);
+            let pattern = Pattern::new(size, size, &rows, &cols);
+            let mut stored_base = vec![0.0; pattern.nnz()];
+            let mut stored_gram = vec![0.0; pattern.nnz()];
+            pattern.fill(&base, &mut stored_base);
+            pattern.fill(&gram, &mut stored_gram);
             self.structure = Some(Structure::new(pattern, n)?);
-        }
+            (stored_base, stored_gram)
+        } else {
+            (base, gram)
+        };
         let st = self.structure.as_mut().ok_or(NewtonFailure::Indefinite)?;
-        let mut base = vec![0.0; st.pattern.nnz()];
-        let mut gram = vec![0.0; st.pattern.nnz()];
-        st.pattern.fill(&trip.base, &mut base);
-        st.pattern.fill(&trip.gram, &mut gram);
         let shifted = shifted_rows(n, m, held, nc);
         let b1: Vec<f64> = ev.gradient.iter().map(|g| -g).collect();
         let system = System {
             base: &base,
             gram: &gram,
             shifted: &shifted,
-            a_entries: &trip.a_entries,
+            a_entries: &a_entries,
             b1: &b1,
             b2: &b2,
         };
@@ -232,7 +276,7 @@ impl NewtonSolver {
         self.rho = rho;
         let held_rows: Vec<usize> = held.iter().map(|&c| n + m + c).collect();
         if held_rows.iter().any(|&r| x[r] < 0.0) {
-            let rhs = augmented_rhs(n, &b1, &b2, &trip.a_entries, rho);
+            let rhs = augmented_rhs(n, &b1, &b2, &a_entries, rho);
             let budget = self.stationarity_budget;
             nonnegative_along_null_direction(st, &values, &held_rows, n, &rhs, budget, &mut x);
         }
@@ -529,10 +573,12 @@ fn symmetric_residual(pattern: &Pattern, values: &[f64], x: &[f64], b: &[f64], o
     }
 }
 
-/// The matrix's triplets for the exact Hessian's values `hessian` and the
-/// held cones `held` (ascending) with multipliers `mu`, and
-/// `b₂ = −(c_E, ‖v‖ − t on held cones, 0 on others)`.
-fn assemble<D: Derivatives>(
+/// The matrix's entries, into `trip`, for the exact Hessian's values
+/// `hessian` and the held cones `held` (ascending) with multipliers `mu`,
+/// and `b₂ = −(c_E, ‖v‖ − t on held cones, 0 on others)`.
+#[allow(clippy::too_many_arguments)]
+fn assemble<'p, D: Derivatives>(
+    mut trip: Triplets<'p>,
     tr: &Transcription<'_, D>,
     ev: &Evaluation,
     y: &[f64],
@@ -540,15 +586,8 @@ fn assemble<D: Derivatives>(
     held: &[usize],
     mu: &[f64],
     eq_rows: &[Vec<usize>],
-) -> Result<(Triplets, Vec<f64>), NewtonFailure> {
+) -> Result<(Triplets<'p>, Vec<f64>), NewtonFailure> {
     let (n, m, nc) = (tr.n, tr.m_eq, tr.cones.len());
-    let mut trip = Triplets {
-        rows: Vec::new(),
-        cols: Vec::new(),
-        base: Vec::new(),
-        gram: Vec::new(),
-        a_entries: Vec::new(),
-    };
     let (hr, hc) = tr.exact_hessian_pattern();
     for ((&r, &c), &v) in hr.iter().zip(hc).zip(hessian) {
         trip.push(r, c, v, 0.0);

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
 use crate::exact_curvature::ExactCurvature;
-use crate::multipliers::{EqualityFit, least_squares_multipliers};
+use crate::multipliers::EqualityFit;
 use crate::newton::{NewtonFailure, NewtonSolver, NewtonStep};
 use crate::presolve::Presolve;
 use crate::problem::Derivatives;
@@ -644,8 +644,15 @@ pub fn solve<D: Derivatives>(
     let mut elastic: Option<Elastic> = None;
     let mut correction = LeastSquaresCorrection::default();
     let mut lambda = vec![0.0; mcon];
+    // The least-squares fit of the equality multipliers, built at its first
+    // use (`None` inside: the symbolic factorisation failed): the initial
+    // multipliers, then the convergence test at the accepted point.
+    let mut fit: Option<Option<EqualityFit>> = None;
     if settings.initial_multipliers
-        && let Some(l) = least_squares_multipliers(tr, &ev)
+        && let Some(l) = fit
+            .get_or_insert_with(|| EqualityFit::new(tr))
+            .as_ref()
+            .and_then(|f| f.fit(&ev.jacobian, &ev.gradient))
     {
         lambda[..tr.m_eq].copy_from_slice(&l);
     }
@@ -658,9 +665,6 @@ pub fn solve<D: Derivatives>(
     // The last subproblem's full dual vector (constraint, bound and cone
     // rows), kept to test convergence at the point its step reached.
     let mut z_step: Option<Vec<f64>> = None;
-    // Built at the first convergence test that needs it (`None` inside:
-    // the symbolic factorisation failed).
-    let mut fit: Option<Option<EqualityFit>> = None;
     // The cones to hold in the next Newton step, with their multipliers.
     let mut newton_set: Option<(Vec<usize>, Vec<f64>)> = None;
     // The iteration of the last Newton step not taken.

@@ -17,20 +17,27 @@ pub fn skew<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
 /// Direction cosine matrix `C(σ)` mapping orbit-frame (`n`) components to body
 /// (`b`) components: `C = I + (8[σ×]² − 4(1 − σᵀσ)[σ×]) / (1 + σᵀσ)²`.
 pub fn dcm<T: Real>(sigma: &Vector3<T>) -> Matrix3<T> {
+    Matrix3::from_columns(&[
+        dcm_column(sigma, 0),
+        dcm_column(sigma, 1),
+        dcm_column(sigma, 2),
+    ])
+}
+
+/// Column `j` of [`dcm`], `C(σ) e_j`, from `[σ×]² e_j = σ σ_j − σᵀσ e_j`
+/// and `[σ×] e_j = σ × e_j`, with one division: the model needs single
+/// columns (the orbit rate's axis, the nadir), and on the hyper-dual numbers
+/// of the exact Hessian the full matrix product was 3 % of a ZPM solve.
+pub fn dcm_column<T: Real>(sigma: &Vector3<T>, j: usize) -> Vector3<T> {
     let s2 = sigma.dot(sigma);
-    let sx = skew(sigma);
     let one = T::one();
-    let denom = (one + s2) * (one + s2);
-    let four = T::from(4.0);
-    let eight = T::from(8.0);
-    let mut c = Matrix3::identity();
-    let sx2 = sx * sx;
-    for i in 0..3 {
-        for j in 0..3 {
-            c[(i, j)] += (eight * sx2[(i, j)] - four * (one - s2) * sx[(i, j)]) / denom;
-        }
-    }
-    c
+    let d = one + s2;
+    let inv = (d * d).recip();
+    let mut e = Vector3::zeros();
+    e[j] = one;
+    let square = sigma * sigma[j] - e * s2;
+    let cross = sigma.cross(&e);
+    e + (square * T::from(8.0) - cross * (T::from(4.0) * (one - s2))) * inv
 }
 
 /// MRP kinematic matrix `G(σ) = ¼[(1 − σᵀσ) I + 2σσᵀ + 2[σ×]]` (paper eq. 3):
@@ -55,13 +62,7 @@ pub fn mrp_rate_matrix<T: Real>(sigma: &Vector3<T>) -> Matrix3<T> {
 /// Inertial angular velocity of the orbit (LVLH) frame in body components,
 /// `ω_o(σ) = −n C(σ) ŷ` (rad/s), for orbit rate `n` (rad/s).
 pub fn orbit_frame_rate<T: Real>(sigma: &Vector3<T>, orbit_rate_rad_s: f64) -> Vector3<T> {
-    let c = dcm(sigma);
-    let minus_n = T::from(-orbit_rate_rad_s);
-    Vector3::new(
-        c[(0, 1)] * minus_n,
-        c[(1, 1)] * minus_n,
-        c[(2, 1)] * minus_n,
-    )
+    dcm_column(sigma, 1) * T::from(-orbit_rate_rad_s)
 }
 
 /// MRP of a rotation by `angle_rad` about the unit axis `axis`: `σ = e tan(Φ/4)`

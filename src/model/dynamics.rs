@@ -8,7 +8,7 @@
 use nalgebra::{Matrix3, SVector, Vector3};
 
 use super::Real;
-use super::attitude::{dcm, mrp_rate_matrix, orbit_frame_rate};
+use super::attitude::{dcm_column, mrp_rate_matrix, orbit_frame_rate};
 
 /// Physical parameters of the station model, in SI units unless built by
 /// [`StationModel::nondimensional`].
@@ -69,8 +69,7 @@ pub fn gravity_gradient_torque<T: Real>(
     inertia_kg_m2: &Matrix3<f64>,
     orbit_rate_rad_s: f64,
 ) -> Vector3<T> {
-    let c = dcm(sigma);
-    let c3 = Vector3::new(c[(0, 2)], c[(1, 2)], c[(2, 2)]);
+    let c3 = dcm_column(sigma, 2);
     let jc3 = mat_vec(inertia_kg_m2, &c3);
     c3.cross(&jc3) * T::from(3.0 * orbit_rate_rad_s * orbit_rate_rad_s)
 }
