@@ -654,13 +654,7 @@ mod tests {
         let pattern = Pattern::new(3, 3, &rows, &cols);
         let mut st = Structure::new(pattern, 2).ok()?;
         let a_entries = [(1, 2, 1.0)];
-        let mut tri = Triplets {
-            rows: Vec::new(),
-            cols: Vec::new(),
-            base: Vec::new(),
-            gram: Vec::new(),
-            a_entries: Vec::new(),
-        };
+        let mut tri = Triplets::new(None);
         tri.push(0, 0, w[0], 0.0);
         tri.push(1, 1, w[1], 1.0); // aᵀa
         tri.push(1, 2, 1.0, 0.0);
