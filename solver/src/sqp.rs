@@ -48,7 +48,11 @@ pub struct Settings {
     pub second_order_correction: SecondOrderCorrection,
     /// Choose objective and row scales from the initial guess's derivatives.
     pub autoscale: bool,
-    /// Start from least-squares multipliers (else zero).
+    /// Start from least-squares multipliers (else zero). Only the
+    /// Lagrangian and exact-curvature Hessians use multipliers before the
+    /// first subproblem's duals replace them, so the objective-curvature
+    /// model skips the fit (one sparse structure and factorisation: 2.3 ms
+    /// of a 65 ms yaw 90° solve on 40 nodes and 8 segments).
     pub initial_multipliers: bool,
     /// While the last KKT residual is above 1e-4, solve subproblems to 0.1 %
     /// of it (within [0.1·tolerance, 1e-6]) instead of to 0.1·tolerance;
@@ -649,6 +653,7 @@ pub fn solve<D: Derivatives>(
     // multipliers, then the convergence test at the accepted point.
     let mut fit: Option<Option<EqualityFit>> = None;
     if settings.initial_multipliers
+        && settings.hessian != HessianModel::Objective
         && let Some(l) = fit
             .get_or_insert_with(|| EqualityFit::new(tr))
             .as_ref()
