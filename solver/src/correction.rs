@@ -30,6 +30,8 @@
 //! Activity is [`QpBackend::active_set`]'s: a row is active when its dual
 //! exceeds its slack.
 
+use std::thread::JoinHandle;
+
 use crate::problem::Derivatives;
 use crate::qp::{ActiveSet, QpBackend};
 use crate::sparse::{SpdFactors, SpdSystem};
@@ -75,15 +77,60 @@ struct Structure {
     system: SpdSystem,
 }
 
-/// The least-squares correction with its structure, built at the first
-/// correction, and the factors of the last one (for
+/// The least-squares correction with its structure (built on another
+/// thread from [`LeastSquaresCorrection::prepare`], or at the first
+/// correction), and the factors of the last one (for
 /// [`LeastSquaresCorrection::repeat`]).
 #[derive(Default)]
 pub struct LeastSquaresCorrection {
-    /// `None` before the first correction; `Some(None)` if the symbolic
-    /// factorisation failed.
-    structure: Option<Option<Structure>>,
+    build: Build,
     last: Option<Factored>,
+}
+
+/// Where the structure is.
+#[derive(Default)]
+enum Build {
+    /// Not asked for yet.
+    #[default]
+    Absent,
+    /// Being built on another thread.
+    Pending(JoinHandle<Option<Structure>>),
+    /// Built (`None`: the symbolic factorisation failed).
+    Done(Option<Structure>),
+}
+
+/// What the structure is built from: the transcription's sparsity, owned,
+/// so that another thread can build it while the SQP runs.
+struct Layout {
+    /// Variables.
+    n: usize,
+    /// Equality and inequality rows.
+    m: usize,
+    jac_rows: Vec<usize>,
+    jac_cols: Vec<usize>,
+    /// Per cone, per row of its affine map, the columns of its coefficients.
+    cone_cols: Vec<Vec<Vec<usize>>>,
+}
+
+impl Layout {
+    fn of<D: Derivatives>(tr: &Transcription<'_, D>) -> Self {
+        Self {
+            n: tr.n,
+            m: tr.m_eq + tr.m_ineq,
+            jac_rows: tr.jac_rows.clone(),
+            jac_cols: tr.jac_cols.clone(),
+            cone_cols: tr
+                .cones
+                .iter()
+                .map(|cone| {
+                    cone.rows
+                        .iter()
+                        .map(|coefs| coefs.iter().map(|&(c, _)| c).collect())
+                        .collect()
+                })
+                .collect(),
+        }
+    }
 }
 
 /// What a repeated correction reuses from the last one.
@@ -100,6 +147,26 @@ struct Factored {
 }
 
 impl LeastSquaresCorrection {
+    /// Start building the structure on another thread (once), so that the
+    /// first correction does not wait for it: its symbolic factorisation
+    /// and pairs cost 2.8 ms of a 65 ms yaw 90° solve on 40 nodes and 8
+    /// segments, and the SQP's first iterations need no correction.
+    pub fn prepare<D: Derivatives>(&mut self, tr: &Transcription<'_, D>) {
+        if matches!(self.build, Build::Absent) {
+            let layout = Layout::of(tr);
+            self.build = Build::Pending(std::thread::spawn(move || Structure::new(&layout)));
+        }
+    }
+
+    /// The structure, waited for or built here.
+    fn resolve<D: Derivatives>(&mut self, tr: &Transcription<'_, D>) {
+        self.build = match std::mem::take(&mut self.build) {
+            Build::Absent => Build::Done(Structure::new(&Layout::of(tr))),
+            Build::Pending(handle) => Build::Done(handle.join().ok().flatten()),
+            done => done,
+        };
+    }
+
     /// The correction `δ` (scaled variables) for `step`, given the
     /// constraint values at `y + d`, over the rows the subproblem held
     /// ([`QpBackend::active_set`]). `None` when the system is singular or
@@ -148,7 +215,9 @@ impl LeastSquaresCorrection {
         point: &[f64],
         constraints: &[f64],
     ) -> Option<Vec<f64>> {
-        let st = self.structure.as_ref()?.as_ref()?;
+        let Build::Done(Some(st)) = &self.build else {
+            return None;
+        };
         let last = self.last.as_ref()?;
         let mut w: Vec<f64> = constraints[..tr.m_eq + tr.m_ineq].to_vec();
         w.extend(tr.cones.iter().map(|cone| {
@@ -197,10 +266,10 @@ impl LeastSquaresCorrection {
             held.push(active.cones[i] && norm > f64::EPSILON * vals[0].abs().max(1.0));
             cone_vals.push((vals, norm));
         }
-        let st = self
-            .structure
-            .get_or_insert_with(|| Structure::new(tr))
-            .as_ref()?;
+        self.resolve(tr);
+        let Build::Done(Some(st)) = &self.build else {
+            return None;
+        };
 
         // Residuals r: constraint rows, then ‖v‖ − t per cone.
         let mut residual: Vec<f64> = trial_constraints[..tr.m_eq + tr.m_ineq].to_vec();
@@ -264,25 +333,25 @@ impl Structure {
 
     /// The structure over every equality, inequality and cone row; `None`
     /// if the symbolic factorisation fails.
-    fn new<D: Derivatives>(tr: &Transcription<'_, D>) -> Option<Self> {
-        let mut entries: Vec<(usize, usize, Source)> = tr
+    fn new(layout: &Layout) -> Option<Self> {
+        let mut entries: Vec<(usize, usize, Source)> = layout
             .jac_rows
             .iter()
-            .zip(&tr.jac_cols)
+            .zip(&layout.jac_cols)
             .enumerate()
             .map(|(k, (&r, &c))| (r, c, Source::Jacobian(k)))
             .collect();
-        let mut m = tr.m_eq + tr.m_ineq;
-        for (slot, cone) in tr.cones.iter().enumerate() {
-            for (row, coefs) in cone.rows.iter().enumerate() {
-                for (index, &(c, _)) in coefs.iter().enumerate() {
+        let mut m = layout.m;
+        for (slot, cone) in layout.cone_cols.iter().enumerate() {
+            for (row, cols) in cone.iter().enumerate() {
+                for (index, &c) in cols.iter().enumerate() {
                     entries.push((m, c, Source::Cone { slot, row, index }));
                 }
             }
             m += 1;
         }
         // A M⁻¹ Aᵀ (upper triangle) from the coefficients sharing a column.
-        let mut by_col: Vec<Vec<usize>> = vec![Vec::new(); tr.n];
+        let mut by_col: Vec<Vec<usize>> = vec![Vec::new(); layout.n];
         for (e, &(_, c, _)) in entries.iter().enumerate() {
             by_col[c].push(e);
         }

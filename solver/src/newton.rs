@@ -48,6 +48,8 @@
 //! whose cone multipliers are still negative says the active set is wrong
 //! and is not returned; the caller goes back to the conic subproblem.
 
+use std::thread::JoinHandle;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
@@ -116,6 +118,9 @@ struct Structure {
 /// Newton steps on one symbolic factorisation for the whole solve.
 pub struct NewtonSolver {
     structure: Option<Structure>,
+    /// The structure being built on another thread
+    /// ([`NewtonSolver::prepare`]).
+    pending: Option<JoinHandle<Result<Structure, NewtonFailure>>>,
     /// Positions in the Jacobian's values of each equality row's entries.
     eq_rows: Option<Vec<Vec<usize>>>,
     rho: f64,
@@ -132,6 +137,7 @@ impl NewtonSolver {
     pub fn new(tolerance: f64) -> Self {
         Self {
             structure: None,
+            pending: None,
             eq_rows: None,
             rho: RHO_START,
             hessian: None,
@@ -212,6 +218,33 @@ impl<'p> Triplets<'p> {
 }
 
 impl NewtonSolver {
+    /// Start building the matrix's structure on another thread (once), for
+    /// the transcription at `y` (evaluation `ev`): the pattern of one
+    /// assembly (its order does not depend on the values or the held set)
+    /// here, its ordering and symbolic factorisation there. Why: they cost
+    /// about 3 ms, which the first Newton step waited for (yaw 90° on 40
+    /// nodes and 8 segments), and the conic iterations before it leave the
+    /// second core idle.
+    pub fn prepare<D: Derivatives>(
+        &mut self,
+        tr: &Transcription<'_, D>,
+        ev: &Evaluation,
+        y: &[f64],
+    ) {
+        if tr.m_ineq > 0 || self.structure.is_some() || self.pending.is_some() {
+            return;
+        }
+        let (n, size) = (tr.n, tr.n + tr.m_eq + tr.cones.len());
+        let zeros = vec![0.0; tr.exact_hessian_pattern().0.len()];
+        let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr));
+        if let Ok((trip, _)) = assemble(Triplets::new(None), tr, ev, y, &zeros, &[], &[], eq_rows) {
+            let (rows, cols) = (trip.rows, trip.cols);
+            self.pending = Some(std::thread::spawn(move || {
+                Structure::new(Pattern::new(size, size, &rows, &cols), n)
+            }));
+        }
+    }
+
     /// The Newton step at `y` for the equality rows and the cones `held`
     /// (ascending indices into the transcription's cones), with the
     /// multipliers `lambda` (constraint rows) and `mu` (held cones) of the
@@ -238,6 +271,11 @@ impl NewtonSolver {
         }
         let hv = &self.hessian.as_ref().ok_or(NewtonFailure::Indefinite)?.2;
         let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr));
+        if self.structure.is_none()
+            && let Some(handle) = self.pending.take()
+        {
+            self.structure = handle.join().ok().and_then(Result::ok);
+        }
         let pattern = self.structure.as_ref().map(|st| &st.pattern);
         let (trip, b2) = assemble(Triplets::new(pattern), tr, ev, y, hv, held, mu, eq_rows)?;
         let Triplets {

@@ -647,6 +647,11 @@ pub fn solve<D: Derivatives>(
         .collect();
     let mut elastic: Option<Elastic> = None;
     let mut correction = LeastSquaresCorrection::default();
+    if settings.second_order_correction == SecondOrderCorrection::LeastSquares
+        || settings.newton_kkt.is_some()
+    {
+        correction.prepare(tr);
+    }
     let mut lambda = vec![0.0; mcon];
     // The least-squares fit of the equality multipliers, built at its first
     // use (`None` inside: the symbolic factorisation failed): the initial
@@ -678,6 +683,9 @@ pub fn solve<D: Derivatives>(
     // least-squares corrections.
     let mut newton_metric: Vec<f64> = Vec::new();
     let mut newton = NewtonSolver::new(settings.tolerance);
+    if settings.newton_kkt.is_some() {
+        newton.prepare(tr, &ev, &y);
+    }
     // The cones the last subproblem held, with their multipliers (for
     // the exact curvature, `HessianModel::Exact`).
     let mut held_cones: Vec<(usize, f64)> = Vec::new();
