@@ -96,7 +96,7 @@ enum Build {
     /// Being built on another thread.
     Pending(JoinHandle<Option<Structure>>),
     /// Built (`None`: the symbolic factorisation failed).
-    Done(Option<Structure>),
+    Done(Option<Box<Structure>>),
 }
 
 /// What the structure is built from: the transcription's sparsity, owned,
@@ -161,8 +161,8 @@ impl LeastSquaresCorrection {
     /// The structure, waited for or built here.
     fn resolve<D: Derivatives>(&mut self, tr: &Transcription<'_, D>) {
         self.build = match std::mem::take(&mut self.build) {
-            Build::Absent => Build::Done(Structure::new(&Layout::of(tr))),
-            Build::Pending(handle) => Build::Done(handle.join().ok().flatten()),
+            Build::Absent => Build::Done(Structure::new(&Layout::of(tr)).map(Box::new)),
+            Build::Pending(handle) => Build::Done(handle.join().ok().flatten().map(Box::new)),
             done => done,
         };
     }
