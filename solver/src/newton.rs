@@ -55,7 +55,7 @@ use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
 use crate::problem::Derivatives;
 use crate::sparse::Pattern;
-use crate::transcription::{Evaluation, Transcription, unit_random};
+use crate::transcription::{ConeInstance, Evaluation, Transcription, unit_random};
 
 /// Dual regularisation `ε` of the factorised matrix (scaled units); the
 /// solution is refined to the unregularised system.
@@ -220,11 +220,11 @@ impl<'p> Triplets<'p> {
 impl NewtonSolver {
     /// Start building the matrix's structure on another thread (once), for
     /// the transcription at `y` (evaluation `ev`): the pattern of one
-    /// assembly (its order does not depend on the values or the held set)
-    /// here, its ordering and symbolic factorisation there. Why: they cost
-    /// about 3 ms, which the first Newton step waited for (yaw 90° on 40
-    /// nodes and 8 segments), and the conic iterations before it leave the
-    /// second core idle.
+    /// assembly (its order does not depend on the values or the held set),
+    /// its ordering and its symbolic factorisation. Why: they cost about
+    /// 5 ms, which the first Newton step waited for (yaw 90° on 40 nodes
+    /// and 8 segments), and the conic iterations before it leave the second
+    /// core idle.
     pub fn prepare<D: Derivatives>(
         &mut self,
         tr: &Transcription<'_, D>,
@@ -234,15 +234,30 @@ impl NewtonSolver {
         if tr.m_ineq > 0 || self.structure.is_some() || self.pending.is_some() {
             return;
         }
-        let (n, size) = (tr.n, tr.n + tr.m_eq + tr.cones.len());
-        let zeros = vec![0.0; tr.exact_hessian_pattern().0.len()];
-        let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr));
-        if let Ok((trip, _)) = assemble(Triplets::new(None), tr, ev, y, &zeros, &[], &[], eq_rows) {
-            let (rows, cols) = (trip.rows, trip.cols);
-            self.pending = Some(std::thread::spawn(move || {
-                Structure::new(Pattern::new(size, size, &rows, &cols), n)
-            }));
-        }
+        let (n, m) = (tr.n, tr.m_eq);
+        let size = n + m + tr.cones.len();
+        let (hess_rows, hess_cols) = tr.exact_hessian_pattern();
+        let (hess_rows, hess_cols) = (hess_rows.to_vec(), hess_cols.to_vec());
+        let cones = tr.cones.clone();
+        let jac_cols = tr.jac_cols.clone();
+        let (constraints, jacobian) = (ev.constraints[..m].to_vec(), ev.jacobian.clone());
+        let y = y.to_vec();
+        let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr)).clone();
+        self.pending = Some(std::thread::spawn(move || {
+            let inputs = Inputs {
+                n,
+                m_eq: m,
+                cones: &cones,
+                hess_rows: &hess_rows,
+                hess_cols: &hess_cols,
+                jac_cols: &jac_cols,
+                constraints: &constraints,
+                jacobian: &jacobian,
+            };
+            let zeros = vec![0.0; hess_rows.len()];
+            let (trip, _) = assemble(Triplets::new(None), &inputs, &y, &zeros, &[], &[], &eq_rows)?;
+            Structure::new(Pattern::new(size, size, &trip.rows, &trip.cols), n)
+        }));
     }
 
     /// The Newton step at `y` for the equality rows and the cones `held`
@@ -277,7 +292,8 @@ impl NewtonSolver {
             self.structure = handle.join().ok().and_then(Result::ok);
         }
         let pattern = self.structure.as_ref().map(|st| &st.pattern);
-        let (trip, b2) = assemble(Triplets::new(pattern), tr, ev, y, hv, held, mu, eq_rows)?;
+        let inputs = Inputs::of(tr, ev);
+        let (trip, b2) = assemble(Triplets::new(pattern), &inputs, y, hv, held, mu, eq_rows)?;
         let Triplets {
             rows,
             cols,
@@ -611,14 +627,43 @@ fn symmetric_residual(pattern: &Pattern, values: &[f64], x: &[f64], b: &[f64], o
     }
 }
 
+/// What the assembly reads from the transcription and its evaluation.
+struct Inputs<'a> {
+    n: usize,
+    m_eq: usize,
+    cones: &'a [ConeInstance],
+    /// The exact Hessian's triplets.
+    hess_rows: &'a [usize],
+    hess_cols: &'a [usize],
+    jac_cols: &'a [usize],
+    /// Constraint values and Jacobian values at the point.
+    constraints: &'a [f64],
+    jacobian: &'a [f64],
+}
+
+impl<'a> Inputs<'a> {
+    fn of<D: Derivatives>(tr: &'a Transcription<'_, D>, ev: &'a Evaluation) -> Self {
+        let (hess_rows, hess_cols) = tr.exact_hessian_pattern();
+        Self {
+            n: tr.n,
+            m_eq: tr.m_eq,
+            cones: &tr.cones,
+            hess_rows,
+            hess_cols,
+            jac_cols: &tr.jac_cols,
+            constraints: &ev.constraints,
+            jacobian: &ev.jacobian,
+        }
+    }
+}
+
 /// The matrix's entries, into `trip`, for the exact Hessian's values
 /// `hessian` and the held cones `held` (ascending) with multipliers `mu`,
 /// and `b₂ = −(c_E, ‖v‖ − t on held cones, 0 on others)`.
 #[allow(clippy::too_many_arguments)]
-fn assemble<'p, D: Derivatives>(
+fn assemble<'p>(
     mut trip: Triplets<'p>,
-    tr: &Transcription<'_, D>,
-    ev: &Evaluation,
+    tr: &Inputs<'_>,
     y: &[f64],
     hessian: &[f64],
     held: &[usize],
@@ -626,16 +671,15 @@ fn assemble<'p, D: Derivatives>(
     eq_rows: &[Vec<usize>],
 ) -> Result<(Triplets<'p>, Vec<f64>), NewtonFailure> {
     let (n, m, nc) = (tr.n, tr.m_eq, tr.cones.len());
-    let (hr, hc) = tr.exact_hessian_pattern();
-    for ((&r, &c), &v) in hr.iter().zip(hc).zip(hessian) {
+    for ((&r, &c), &v) in tr.hess_rows.iter().zip(tr.hess_cols).zip(hessian) {
         trip.push(r, c, v, 0.0);
     }
-    let mut b2: Vec<f64> = ev.constraints[..m].iter().map(|c| -c).collect();
+    let mut b2: Vec<f64> = tr.constraints[..m].iter().map(|c| -c).collect();
     b2.resize(m + nc, 0.0);
     let mut row: Vec<(usize, f64)> = Vec::new();
     for (r, ks) in eq_rows.iter().enumerate() {
         row.clear();
-        row.extend(ks.iter().map(|&k| (tr.jac_cols[k], ev.jacobian[k])));
+        row.extend(ks.iter().map(|&k| (tr.jac_cols[k], tr.jacobian[k])));
         trip.constraint_row(n + r, &row);
     }
     let mut mu_of = vec![None; nc];
