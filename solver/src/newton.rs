@@ -242,10 +242,7 @@ impl NewtonSolver {
         let jac_cols = tr.jac_cols.clone();
         let (constraints, jacobian) = (ev.constraints[..m].to_vec(), ev.jacobian.clone());
         let y = y.to_vec();
-        let eq_rows = self
-            .eq_rows
-            .get_or_insert_with(|| equality_rows(tr))
-            .clone();
+        let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr)).clone();
         self.pending = Some(std::thread::spawn(move || {
             let inputs = Inputs {
                 n,

@@ -160,7 +160,7 @@ pub struct Transcription<'a, D: Derivatives> {
     full_hess_groups: (Vec<Vec<usize>>, Vec<Vec<usize>>),
     /// Their upper-triangle pattern, built at first use
     /// ([`Transcription::exact_hessian_pattern`]).
-    full_hess_pattern: std::sync::OnceLock<(Vec<usize>, Vec<usize>)>,
+    full_hess_pattern: std::cell::OnceCell<(Vec<usize>, Vec<usize>)>,
     pub(crate) fixed_initial: Vec<(usize, f64)>,
     pub(crate) fixed_final: Vec<(usize, f64)>,
     // Workspaces: node outputs and Jacobians, endpoint outputs and Jacobian.
@@ -293,7 +293,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             node_hess_groups,
             end_hess_groups,
             full_hess_groups,
-            full_hess_pattern: std::sync::OnceLock::new(),
+            full_hess_pattern: std::cell::OnceCell::new(),
             fixed_initial,
             fixed_final,
             node_out: vec![0.0; n_nodes * no],
@@ -689,7 +689,7 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             std::mem::take(&mut self.node_hess_groups),
             std::mem::take(&mut self.end_hess_groups),
         );
-        let vals = self.hessian_values(y, lambda, prox, convexify, &groups, false);
+        let vals = self.hessian_values(y, lambda, prox, convexify, &groups);
         (self.node_hess_groups, self.end_hess_groups) = groups;
         vals
     }
@@ -709,50 +709,61 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
     /// triplets (duplicates to be summed).
     pub fn exact_hessian(&mut self, y: &[f64], lambda: &[f64]) -> Vec<f64> {
         let groups = std::mem::take(&mut self.full_hess_groups);
-        let vals = self.hessian_values(y, lambda, 0.0, false, &groups, true);
+        let vals = self.hessian_values(y, lambda, 0.0, false, &groups);
         self.full_hess_groups = groups;
         vals
     }
 
-    /// The Hessian's values; with `parallel`, the node blocks in halves on
-    /// two threads when the machine has them (the same values in the same
-    /// order). Why: the full Lagrangian Hessian of a Newton step evaluates
-    /// every node's hyper-dual entries (0.5 ms at yaw 90° on 40 nodes and
-    /// 8 segments); the objective-curvature one is too cheap to split.
     fn hessian_values(
-        &self,
+        &mut self,
         y: &[f64],
         lambda: &[f64],
         prox: f64,
         convexify: bool,
         groups: &(Vec<Vec<usize>>, Vec<Vec<usize>>),
-        parallel: bool,
     ) -> Vec<f64> {
         let (node_groups, end_groups) = (&groups.0, &groups.1);
         let d = self.dims;
-        let nze = d.nze();
-        let nodes: Vec<(usize, usize)> = (0..self.segments.len())
-            .flat_map(|s| (0..self.segments[s].lg.len()).map(move |kl| (s, kl)))
-            .collect();
-        let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
-        let mut vals = if parallel && threads > 1 && nodes.len() >= PARALLEL_NODES_MIN {
-            let (first, second) = nodes.split_at(nodes.len() / 2);
-            std::thread::scope(|scope| {
-                let other = scope
-                    .spawn(|| self.node_hessian_values(y, lambda, convexify, node_groups, second));
-                let mut vals = self.node_hessian_values(y, lambda, convexify, node_groups, first);
-                match other.join() {
-                    Ok(rest) => vals.extend(rest),
-                    Err(panic) => std::panic::resume_unwind(panic),
+        let (nx, nz, no, nze) = (d.nx, d.nz(), d.node_outputs(), d.nze());
+        let sx = &self.ocp.scaling.x;
+        let mut vals = Vec::with_capacity(self.hess_rows.len());
+        let mut z = vec![0.0; nz.max(nze)];
+        let mut w = vec![0.0; no.max(d.endpoint_outputs())];
+        let mut h = vec![0.0; nz.max(nze) * nz.max(nze)];
+        for s in 0..self.segments.len() {
+            let seg = &self.segments[s];
+            for kl in 0..seg.lg.len() {
+                let k = seg.node0 + kl;
+                self.gather_z(y, s, k, &mut z[..nz]);
+                let t = self.node_time(s, k);
+                let qr = self.quad_row(s);
+                let dr = self.defect_row(k);
+                for i in 0..nx {
+                    w[i] = -0.5 * seg.h / sx[i]
+                        * (lambda[dr + i] + seg.lg.weights[kl] * lambda[qr + i]);
                 }
-                vals
-            })
-        } else {
-            self.node_hessian_values(y, lambda, convexify, node_groups, &nodes)
-        };
-        let mut z = vec![0.0; nze];
-        let mut w = vec![0.0; d.endpoint_outputs()];
-        let mut h = vec![0.0; nze * nze];
+                w[nx] = self.obj_scale * 0.5 * seg.h * seg.lg.weights[kl];
+                for j in 0..d.ng {
+                    w[nx + 1 + j] = self.path_scale[j] * lambda[self.m_eq + k * d.ng + j];
+                }
+                self.ocp.functions.node_hessian_groups(
+                    t,
+                    &z[..nz],
+                    &w[..no],
+                    node_groups,
+                    &mut h[..nz * nz],
+                );
+                let cols = self.z_cols(s, k);
+                push_block(
+                    &mut vals,
+                    &mut h[..nz * nz],
+                    &cols,
+                    &self.var_scale,
+                    node_groups,
+                    convexify,
+                );
+            }
+        }
         let ec = self.e_cols();
         for (m, &c) in ec.iter().enumerate() {
             z[m] = y[c] * self.var_scale[c];
@@ -776,54 +787,6 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
             convexify,
         );
         vals.extend(std::iter::repeat_n(prox, self.n));
-        vals
-    }
-
-    /// The node blocks' Hessian values of `nodes` (segment, local node),
-    /// in that order.
-    fn node_hessian_values(
-        &self,
-        y: &[f64],
-        lambda: &[f64],
-        convexify: bool,
-        node_groups: &[Vec<usize>],
-        nodes: &[(usize, usize)],
-    ) -> Vec<f64> {
-        let d = self.dims;
-        let (nx, nz, no) = (d.nx, d.nz(), d.node_outputs());
-        let sx = &self.ocp.scaling.x;
-        let mut vals = Vec::new();
-        let mut z = vec![0.0; nz];
-        let mut w = vec![0.0; no];
-        let mut h = vec![0.0; nz * nz];
-        for &(s, kl) in nodes {
-            let seg = &self.segments[s];
-            let k = seg.node0 + kl;
-            self.gather_z(y, s, k, &mut z);
-            let t = self.node_time(s, k);
-            let qr = self.quad_row(s);
-            let dr = self.defect_row(k);
-            for i in 0..nx {
-                w[i] =
-                    -0.5 * seg.h / sx[i] * (lambda[dr + i] + seg.lg.weights[kl] * lambda[qr + i]);
-            }
-            w[nx] = self.obj_scale * 0.5 * seg.h * seg.lg.weights[kl];
-            for j in 0..d.ng {
-                w[nx + 1 + j] = self.path_scale[j] * lambda[self.m_eq + k * d.ng + j];
-            }
-            self.ocp
-                .functions
-                .node_hessian_groups(t, &z, &w, node_groups, &mut h);
-            let cols = self.z_cols(s, k);
-            push_block(
-                &mut vals,
-                &mut h,
-                &cols,
-                &self.var_scale,
-                node_groups,
-                convexify,
-            );
-        }
         vals
     }
 
@@ -896,11 +859,6 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         y
     }
 }
-
-/// Nodes from which the exact Hessian's node blocks are split over two
-/// threads (a thread costs tens of microseconds; a node block of the ZPM
-/// model about 12).
-const PARALLEL_NODES_MIN: usize = 16;
 
 /// Scale a symmetric block to the NLP's variables (`S H S`), optionally
 /// clip each group's eigenvalues at zero (groups are the connected
