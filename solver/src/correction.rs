@@ -18,7 +18,12 @@
 //! its multiplier is zero and it moves nothing. So every correction costs
 //! one numeric factorisation: rebuilding the structure for each new active
 //! set cost about three times that (yaw 90° on 40 nodes and 8 segments:
-//! 3 ms against 0.75 ms, five rebuilds per solve).
+//! 3 ms against 0.75 ms, five rebuilds per solve). The structure is built
+//! on a second thread from the start of the solve
+//! ([`LeastSquaresCorrection::prepare`]). The same correction serves the
+//! Newton steps ([`crate::newton`]), over the equalities and the cones they
+//! hold, repeated from the same factors
+//! ([`LeastSquaresCorrection::repeat`]).
 //!
 //! Why the metric: `P` is what the subproblem charges for moving each
 //! variable. On an optimal control problem it charges little for states and

@@ -2,10 +2,9 @@
 //!
 //! The conic subproblem's Hessian carries the objective's curvature only
 //! (the exact Lagrangian Hessian is indefinite at a ZPM solution and cannot
-//! be given to Clarabel), so the SQP converges linearly there. Once the
-//! subproblems agree on which cones are held, the equality-constrained
-//! subproblem on those cones needs no convexity of its own Hessian, only of
-//! the reduced one:
+//! be given to Clarabel), so the SQP converges linearly there. On the cones
+//! the last subproblem held, the equality-constrained subproblem needs no
+//! convexity of its own Hessian, only of the reduced one:
 //!
 //! ```text
 //! [ W    Aᵀ ] [ d ]   [ −∇f ]       W = ∇²f + Σ λᵢ ∇²cᵢ + Σ μⱼ ∇²(‖vⱼ‖ − tⱼ),
@@ -242,7 +241,10 @@ impl NewtonSolver {
         let jac_cols = tr.jac_cols.clone();
         let (constraints, jacobian) = (ev.constraints[..m].to_vec(), ev.jacobian.clone());
         let y = y.to_vec();
-        let eq_rows = self.eq_rows.get_or_insert_with(|| equality_rows(tr)).clone();
+        let eq_rows = self
+            .eq_rows
+            .get_or_insert_with(|| equality_rows(tr))
+            .clone();
         self.pending = Some(std::thread::spawn(move || {
             let inputs = Inputs {
                 n,

@@ -291,4 +291,50 @@ mod tests {
             assert!((ax[i] - want).abs() <= 1e-12 * want.abs().max(1.0));
         }
     }
+
+    /// The kept factors solve several right-hand sides exactly as one
+    /// factorisation per solve does: a tridiagonal SPD system (upper
+    /// triangle with duplicates), checked against its matrix.
+    #[test]
+    fn kept_factors_solve_each_right_hand_side() {
+        let m = 6;
+        let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..m {
+            rows.push(i);
+            cols.push(i);
+            vals.push(2.0 + i as f64);
+            if i + 1 < m {
+                rows.push(i);
+                cols.push(i + 1);
+                vals.push(-0.5);
+                rows.push(i);
+                cols.push(i + 1);
+                vals.push(-0.25);
+            }
+        }
+        let system = SpdSystem::new(m, rows.clone(), cols.clone()).expect("symbolic");
+        let factors = system.factorize(&vals, 0.0, 1.0).expect("numeric");
+        for shift in 0..3 {
+            let b: Vec<f64> = (0..m).map(|i| ((i + shift) as f64).cos()).collect();
+            let mut x = b.clone();
+            factors.solve_in_place(&mut x);
+            let mut once = b.clone();
+            system
+                .solve_in_place(&vals, 0.0, 1.0, &mut once)
+                .expect("numeric");
+            // S x = b, S from the triplets (both triangles).
+            let mut sx = vec![0.0; m];
+            for k in 0..rows.len() {
+                let (r, c, v) = (rows[k], cols[k], vals[k]);
+                sx[r] += v * x[c];
+                if r != c {
+                    sx[c] += v * x[r];
+                }
+            }
+            for i in 0..m {
+                assert!((sx[i] - b[i]).abs() <= 1e-13, "residual {}", sx[i] - b[i]);
+                assert_eq!(x[i], once[i]);
+            }
+        }
+    }
 }

@@ -345,6 +345,11 @@ impl Merit {
     /// the largest violation there.
     fn at<D: Derivatives>(&self, tr: &mut Transcription<'_, D>, y: &[f64]) -> Trial {
         let ev = tr.evaluate(y, false);
+        self.of(tr, &ev, y)
+    }
+
+    /// The merit at `y` from its evaluation `ev`.
+    fn of<D: Derivatives>(&self, tr: &Transcription<'_, D>, ev: &Evaluation, y: &[f64]) -> Trial {
         let (viol, viol_inf) = Self::violation(tr, &ev.constraints, y);
         Trial {
             merit: self.value(ev.objective, viol),
@@ -1314,13 +1319,7 @@ fn newton_iteration<D: Derivatives>(
     let target = phi0 + settings.armijo * dphi.min(0.0) + acceptance.noise;
     let trial: Vec<f64> = y.iter().zip(&step.d).map(|(a, b)| a + b).collect();
     let te = tr.evaluate(&trial, false);
-    let (tv, tv_inf) = Merit::violation(tr, &te.constraints, &trial);
-    let on_line = Trial {
-        merit: merit.value(te.objective, tv),
-        objective: te.objective,
-        viol_inf: tv_inf,
-    };
-    let point = if acceptance.accepts(&on_line, target, 1.0) {
+    let point = if acceptance.accepts(&merit.of(tr, &te, &trial), target, 1.0) {
         trial
     } else {
         // Second-order corrections over the equalities and the held cones.
@@ -1338,13 +1337,7 @@ fn newton_iteration<D: Derivatives>(
         for k in 1..=NEWTON_CORRECTIONS {
             corrected.iter_mut().zip(&delta).for_each(|(a, b)| *a += b);
             let ce = tr.evaluate(&corrected, false);
-            let (cv, cv_inf) = Merit::violation(tr, &ce.constraints, &corrected);
-            let at = Trial {
-                merit: merit.value(ce.objective, cv),
-                objective: ce.objective,
-                viol_inf: cv_inf,
-            };
-            if acceptance.accepts(&at, target, 1.0) {
+            if acceptance.accepts(&merit.of(tr, &ce, &corrected), target, 1.0) {
                 accepted = true;
                 break;
             }
