@@ -267,10 +267,35 @@ fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
 /// without Newton steps).
 #[test]
 fn rejected_newton_steps_leave_the_conic_iteration_alone() {
+    let (plain_its, newton_its) = roll90_with_and_without_newton(20, 4);
+    assert!(
+        newton_its * 4 <= plain_its * 5,
+        "{newton_its} iterations with Newton steps against {plain_its}"
+    );
+}
+
+/// The Newton steps' second-order corrections (least squares, repeated
+/// from the same factors) let the merit take them: on roll 90° with 40
+/// nodes on 8 segments one correction in the metric of the Lagrangian
+/// Hessian left the step rejected until the conic iteration had converged
+/// by itself (38 iterations either way, session 10); now the Newton steps
+/// take over well before that.
+#[test]
+fn corrected_newton_steps_shorten_roll90() {
+    let (plain_its, newton_its) = roll90_with_and_without_newton(40, 8);
+    assert!(
+        newton_its * 4 <= plain_its * 3,
+        "{newton_its} iterations with Newton steps against {plain_its}"
+    );
+}
+
+/// SQP iterations of roll 90° on `nodes`/`segments` without and with
+/// Newton steps (both converged, to the same objective).
+fn roll90_with_and_without_newton(nodes: usize, segments: usize) -> (u64, u64) {
     let text = std::fs::read_to_string(root().join("problems/roll90.json")).unwrap();
     let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
     spec["solver"]["newton"] = serde_json::json!(false);
-    let out_dir = tmp("roll90newton");
+    let out_dir = tmp(&format!("roll90newton{nodes}"));
     std::fs::create_dir_all(&out_dir).unwrap();
     let plain_file = out_dir.join("roll90_plain.json");
     std::fs::write(&plain_file, spec.to_string()).unwrap();
@@ -280,9 +305,9 @@ fn rejected_newton_steps_leave_the_conic_iteration_alone() {
             "solve",
             file.to_str().unwrap(),
             "--nodes",
-            "20",
+            &nodes.to_string(),
             "--segments",
-            "4",
+            &segments.to_string(),
             "--no-refine",
             "--json",
             "--out",
@@ -300,9 +325,6 @@ fn rejected_newton_steps_leave_the_conic_iteration_alone() {
         (newton_obj - plain_obj).abs() <= 1e-6 * plain_obj.abs(),
         "{newton_obj} vs {plain_obj}"
     );
-    assert!(
-        newton_its * 4 <= plain_its * 5,
-        "{newton_its} iterations with Newton steps against {plain_its}"
-    );
     std::fs::remove_dir_all(&out_dir).unwrap();
+    (plain_its, newton_its)
 }
