@@ -267,11 +267,7 @@ fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
 /// without Newton steps).
 #[test]
 fn rejected_newton_steps_leave_the_conic_iteration_alone() {
-    let (plain_its, newton_its) = roll90_with_and_without_newton(20, 4);
-    assert!(
-        newton_its * 4 <= plain_its * 5,
-        "{newton_its} iterations with Newton steps against {plain_its}"
-    );
+    roll90_newton_iterations_at_most(20, 4, (5, 4));
 }
 
 /// The Newton steps' second-order corrections (least squares, repeated
@@ -282,16 +278,13 @@ fn rejected_newton_steps_leave_the_conic_iteration_alone() {
 /// take over well before that.
 #[test]
 fn corrected_newton_steps_shorten_roll90() {
-    let (plain_its, newton_its) = roll90_with_and_without_newton(40, 8);
-    assert!(
-        newton_its * 4 <= plain_its * 3,
-        "{newton_its} iterations with Newton steps against {plain_its}"
-    );
+    roll90_newton_iterations_at_most(40, 8, (3, 4));
 }
 
-/// SQP iterations of roll 90° on `nodes`/`segments` without and with
-/// Newton steps (both converged, to the same objective).
-fn roll90_with_and_without_newton(nodes: usize, segments: usize) -> (u64, u64) {
+/// Roll 90° on `nodes`/`segments` converges to the same objective without
+/// and with Newton steps, the latter in at most `num/den` of the former's
+/// SQP iterations (`ratio = (num, den)`).
+fn roll90_newton_iterations_at_most(nodes: usize, segments: usize, (num, den): (u64, u64)) {
     let text = std::fs::read_to_string(root().join("problems/roll90.json")).unwrap();
     let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
     spec["solver"]["newton"] = serde_json::json!(false);
@@ -325,6 +318,9 @@ fn roll90_with_and_without_newton(nodes: usize, segments: usize) -> (u64, u64) {
         (newton_obj - plain_obj).abs() <= 1e-6 * plain_obj.abs(),
         "{newton_obj} vs {plain_obj}"
     );
+    assert!(
+        newton_its * den <= plain_its * num,
+        "{newton_its} iterations with Newton steps against {plain_its}"
+    );
     std::fs::remove_dir_all(&out_dir).unwrap();
-    (plain_its, newton_its)
 }
