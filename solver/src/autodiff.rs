@@ -17,7 +17,7 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy {}
 impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
 
 /// Problem functions written once over a generic scalar.
-pub trait OcpFunctions {
+pub trait OcpFunctions: Sync {
     /// Dimensions.
     fn dims(&self) -> Dims;
 

@@ -58,7 +58,7 @@ impl Dims {
 /// [`crate::autodiff::OcpFunctions`] through [`crate::autodiff::AutoDiff`].
 /// Jacobians are row-major (`outputs × inputs`); Hessians are of the
 /// weighted sum `Σ wᵢ Fᵢ`, symmetric, row-major.
-pub trait Derivatives {
+pub trait Derivatives: Sync {
     /// Dimensions.
     fn dims(&self) -> Dims;
     /// `F(t, z) = [f; L; g]`.

@@ -15,6 +15,9 @@
 //! Clarabel solves `A d + s = b, s ∈ K` with `P d + q + Aᵀ z = 0`, so the
 //! duals `z` are the multipliers of `L = f + λᵀ c_E + μᵀ c_I + …` directly.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -94,6 +97,8 @@ pub struct QpBackend {
     /// Clarabel's iterative refinement of its KKT solves.
     refinement: bool,
     solver: Option<DefaultSolver<f64>>,
+    /// Stops a solve once set ([`QpBackend::set_cancel`]).
+    cancel: Option<Arc<AtomicBool>>,
     /// Stored P values (CSC order).
     pub p_nz: Vec<f64>,
     /// Stored A values (CSC order).
@@ -226,6 +231,7 @@ impl QpBackend {
             tolerance,
             refinement: true,
             solver: None,
+            cancel: None,
         }
     }
 
@@ -410,6 +416,14 @@ impl QpBackend {
         }
     }
 
+    /// Stop the next solves at the first interior-point iteration after
+    /// `flag` is set (Clarabel's termination callback); `None`: run them to
+    /// the end. For a solve whose result another thread may make
+    /// unnecessary (a Newton step tried alongside it).
+    pub fn set_cancel(&mut self, flag: Option<Arc<AtomicBool>>) {
+        self.cancel = flag;
+    }
+
     /// Solve the loaded subproblem.
     pub fn solve(&mut self) -> QpSolution {
         if self.solver.is_none() {
@@ -451,6 +465,13 @@ impl QpBackend {
         let Some(s) = self.solver.as_mut() else {
             return self.failed();
         };
+        match &self.cancel {
+            Some(flag) => {
+                let flag = Arc::clone(flag);
+                s.set_termination_callback(move |_| flag.load(Ordering::Relaxed));
+            }
+            None => s.unset_termination_callback(),
+        }
         s.solve();
         let sol = &s.solution;
         let status = match sol.status {

@@ -3,6 +3,8 @@
 //! corrections (least squares first, then by subproblem), and termination
 //! on scaled KKT residuals.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
@@ -682,8 +684,10 @@ pub fn solve<D: Derivatives>(
     let mut z_step: Option<Vec<f64>> = None;
     // The cones to hold in the next Newton step, with their multipliers.
     let mut newton_set: Option<(Vec<usize>, Vec<f64>)> = None;
-    // The iteration of the last Newton step not taken.
+    // The iteration of the last Newton step not taken, and whether the
+    // next one follows a conic iteration.
     let mut newton_failed_at = 0usize;
+    let mut newton_after_conic = false;
     // The subproblem Hessian's diagonal, the metric of the Newton step's
     // least-squares corrections.
     let mut newton_metric: Vec<f64> = Vec::new();
@@ -809,23 +813,58 @@ pub fn solve<D: Derivatives>(
                 lambda.copy_from_slice(&zc[..mcon]);
                 return run.finish(Status::Converged, iter - 1, y, lambda, ev.objective);
             }
+            // A subproblem solved alongside a Newton step, with its time.
+            let mut solved_alongside = None;
             if retries == 0
                 && let Some((held, mu)) = newton_set.take()
             {
                 let clock = Instant::now();
-                let taken = newton_iteration(
-                    tr,
-                    &mut newton,
-                    &ev,
-                    &y,
-                    &lambda,
-                    (&held, &mu),
-                    (viol_l1, viol_inf),
-                    &mut merit,
-                    settings,
-                    (&mut correction, &newton_metric),
-                );
-                run.timing.newton += clock.elapsed().as_secs_f64();
+                let mut attempt = || {
+                    newton_iteration(
+                        tr,
+                        &mut newton,
+                        &ev,
+                        &y,
+                        &lambda,
+                        (&held, &mu),
+                        (viol_l1, viol_inf),
+                        &mut merit,
+                        settings,
+                        (&mut correction, &newton_metric),
+                    )
+                };
+                let taken = if newton_after_conic {
+                    // The first step after conic iterations often fails
+                    // (the held set is still wrong): the subproblem is
+                    // solved alongside it on this thread, and stopped if
+                    // the step is taken.
+                    let flag = Arc::new(AtomicBool::new(false));
+                    qp.set_cancel(Some(Arc::clone(&flag)));
+                    let (taken, newton_s, sol) = std::thread::scope(|scope| {
+                        let step = scope.spawn(|| {
+                            let clock = Instant::now();
+                            let taken = attempt();
+                            if taken.is_some() {
+                                flag.store(true, Ordering::Relaxed);
+                            }
+                            (taken, clock.elapsed().as_secs_f64())
+                        });
+                        let sol = qp.solve();
+                        match step.join() {
+                            Ok((taken, newton_s)) => (taken, newton_s, sol),
+                            Err(panic) => std::panic::resume_unwind(panic),
+                        }
+                    });
+                    qp.set_cancel(None);
+                    run.timing.newton += newton_s;
+                    run.qp_iterations += u64::from(sol.iterations);
+                    solved_alongside = Some((sol, clock.elapsed().as_secs_f64()));
+                    taken
+                } else {
+                    let taken = attempt();
+                    run.timing.newton += clock.elapsed().as_secs_f64();
+                    taken
+                };
                 if taken.is_none() {
                     newton_failed_at = iter;
                 }
@@ -848,6 +887,7 @@ pub fn solve<D: Derivatives>(
                     lambda[..tr.m_eq].copy_from_slice(&step.lambda);
                     z_step = Some(newton_duals(qp, tr, &y, &step.lambda, &held, &step.mu));
                     newton_set = Some((held, step.mu));
+                    newton_after_conic = false;
                     let clock = Instant::now();
                     ev = tr.evaluate(&y, true);
                     run.timing.derivatives += clock.elapsed().as_secs_f64();
@@ -858,7 +898,15 @@ pub fn solve<D: Derivatives>(
                 }
             }
             let clock = Instant::now();
-            let mut sol = qp.solve();
+            let mut sol = match solved_alongside.take() {
+                Some((sol, qp_s)) => {
+                    // Counted once: `run.qp_iterations` has it already.
+                    run.qp_iterations -= u64::from(sol.iterations);
+                    run.timing.qp += qp_s;
+                    sol
+                }
+                None => qp.solve(),
+            };
             qp.exact_form_duals(&y, &mut sol.z);
             run.timing.qp += clock.elapsed().as_secs_f64();
             qp_its += sol.iterations;
@@ -1138,6 +1186,7 @@ pub fn solve<D: Derivatives>(
         z_step = Some(z);
         if newton_next.is_some() {
             newton_set = newton_next;
+            newton_after_conic = true;
         }
         let clock = Instant::now();
         ev = tr.evaluate(&y, true);
