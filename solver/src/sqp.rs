@@ -857,7 +857,6 @@ pub fn solve<D: Derivatives>(
                     });
                     qp.set_cancel(None);
                     run.timing.newton += newton_s;
-                    run.qp_iterations += u64::from(sol.iterations);
                     solved_alongside = Some((sol, clock.elapsed().as_secs_f64()));
                     taken
                 } else {
@@ -869,6 +868,10 @@ pub fn solve<D: Derivatives>(
                     newton_failed_at = iter;
                 }
                 if let Some((y_new, step, held)) = taken {
+                    // The stopped subproblem's interior-point iterations.
+                    if let Some((sol, _)) = &solved_alongside {
+                        run.qp_iterations += u64::from(sol.iterations);
+                    }
                     run.record(
                         IterationLog {
                             iteration: iter,
@@ -900,8 +903,6 @@ pub fn solve<D: Derivatives>(
             let clock = Instant::now();
             let mut sol = match solved_alongside.take() {
                 Some((sol, qp_s)) => {
-                    // Counted once: `run.qp_iterations` has it already.
-                    run.qp_iterations -= u64::from(sol.iterations);
                     run.timing.qp += qp_s;
                     sol
                 }
