@@ -289,6 +289,7 @@ pub fn settings(p: &Problem, verbose: bool) -> Settings {
         verbose,
         kkt_refinement: p.solver.kkt_refinement,
         newton_kkt: p.solver.newton.then_some(NEWTON_KKT),
+        cone_screening: p.solver.cone_screening,
         hessian: match p.solver.hessian {
             crate::problem::HessianSpec::Objective => zpm_solver::HessianModel::Objective,
             crate::problem::HessianSpec::Lagrangian => zpm_solver::HessianModel::Lagrangian,

@@ -23,6 +23,33 @@ fn succeeded(out: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// `zpm solve FILE --no-refine --json` with `extra` arguments, output
+/// under `out_dir`; the summary of a converged run as (iterations,
+/// objective, node peak in N·m·s).
+fn converged_without_refinement(
+    file: &std::path::Path,
+    extra: &[&str],
+    out_dir: &std::path::Path,
+) -> (u64, f64, f64) {
+    let out_path = out_dir.join("out");
+    let mut args = vec![
+        "solve",
+        file.to_str().unwrap(),
+        "--no-refine",
+        "--json",
+        "--out",
+        out_path.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let s = succeeded(&zpm(&args));
+    assert_eq!(s["status"], "converged", "{}", file.display());
+    (
+        s["solver"]["iterations"].as_u64().unwrap(),
+        s["objective"].as_f64().unwrap(),
+        s["peak_momentum_nodes_Nms"].as_f64().unwrap(),
+    )
+}
+
 #[test]
 fn yaw90_peak_is_n_times_inertia_difference() {
     let out_dir = tmp("yaw90");
@@ -292,27 +319,15 @@ fn roll90_newton_iterations_at_most(nodes: usize, segments: usize, (num, den): (
     std::fs::create_dir_all(&out_dir).unwrap();
     let plain_file = out_dir.join("roll90_plain.json");
     std::fs::write(&plain_file, spec.to_string()).unwrap();
-    let mut runs = Vec::new();
-    for file in [plain_file, root().join("problems/roll90.json")] {
-        let out = zpm(&[
-            "solve",
-            file.to_str().unwrap(),
-            "--nodes",
-            &nodes.to_string(),
-            "--segments",
-            &segments.to_string(),
-            "--no-refine",
-            "--json",
-            "--out",
-            out_dir.join("out").to_str().unwrap(),
-        ]);
-        let s = succeeded(&out);
-        assert_eq!(s["status"], "converged", "{}", file.display());
-        runs.push((
-            s["solver"]["iterations"].as_u64().unwrap(),
-            s["objective"].as_f64().unwrap(),
-        ));
-    }
+    let (nodes, segments) = (nodes.to_string(), segments.to_string());
+    let extra = ["--nodes", nodes.as_str(), "--segments", segments.as_str()];
+    let runs: Vec<(u64, f64)> = [plain_file, root().join("problems/roll90.json")]
+        .iter()
+        .map(|file| {
+            let (its, obj, _) = converged_without_refinement(file, &extra, &out_dir);
+            (its, obj)
+        })
+        .collect();
     let ((plain_its, plain_obj), (newton_its, newton_obj)) = (runs[0], runs[1]);
     assert!(
         (newton_obj - plain_obj).abs() <= 1e-6 * plain_obj.abs(),
@@ -321,6 +336,37 @@ fn roll90_newton_iterations_at_most(nodes: usize, segments: usize, (num, den): (
     assert!(
         newton_its * den <= plain_its * num,
         "{newton_its} iterations with Newton steps against {plain_its}"
+    );
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}
+
+/// Cone screening (`solver.cone_screening`, on by default) leaves the
+/// `|σ| ≤ 1` cones out of the subproblems while they are well inside:
+/// on yaw 180° (`|σ_f| = 1`, so the cones near the end stay in) the solve
+/// converges in as many iterations, to the same objective and peak, as
+/// with every cone in every subproblem.
+#[test]
+fn cone_screening_keeps_the_yaw180_solution() {
+    let text = std::fs::read_to_string(root().join("problems/yaw180.json")).unwrap();
+    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    spec["solver"]["cone_screening"] = serde_json::json!(false);
+    let out_dir = tmp("yaw180screening");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let full_file = out_dir.join("yaw180_full.json");
+    std::fs::write(&full_file, spec.to_string()).unwrap();
+    let runs: Vec<(u64, f64, f64)> = [full_file, root().join("problems/yaw180.json")]
+        .iter()
+        .map(|file| converged_without_refinement(file, &[], &out_dir))
+        .collect();
+    let ((full_its, full_obj, full_peak), (its, obj, peak)) = (runs[0], runs[1]);
+    assert_eq!(its, full_its);
+    assert!(
+        (obj - full_obj).abs() <= 1e-9 * full_obj.abs(),
+        "{obj} vs {full_obj}"
+    );
+    assert!(
+        (peak - full_peak).abs() <= 1e-6 * full_peak,
+        "{peak} vs {full_peak}"
     );
     std::fs::remove_dir_all(&out_dir).unwrap();
 }

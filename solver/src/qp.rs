@@ -14,6 +14,13 @@
 //!
 //! Clarabel solves `A d + s = b, s ∈ K` with `P d + q + Aᵀ z = 0`, so the
 //! duals `z` are the multipliers of `L = f + λᵀ c_E + μᵀ c_I + …` directly.
+//!
+//! Cones can be *screened* ([`QpBackend::set_screened`]): left out of
+//! Clarabel's problem, which then factorises a smaller KKT system, while
+//! every row-level method here still sees the full rows (the screened ones
+//! with zero duals). A screened cone that the step leaves strictly inside
+//! is inactive at the full subproblem's solution too, so the step is the
+//! same; the SQP checks that and puts the cone back when it fails.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -92,6 +99,11 @@ pub struct QpBackend {
     linearized: Vec<bool>,
     n_jac: usize,
     clarabel_cones: Vec<SupportedConeT<f64>>,
+    /// Cones left out of Clarabel's problem ([`QpBackend::set_screened`]).
+    screened: Vec<bool>,
+    /// Clarabel's problem without the screened cones' rows; `None` while
+    /// no cone is screened.
+    reduced: Option<Reduced>,
     kkt: KktSolver,
     tolerance: f64,
     /// Clarabel's iterative refinement of its KKT solves.
@@ -107,6 +119,21 @@ pub struct QpBackend {
     pub q: Vec<f64>,
     /// `b`.
     pub b: Vec<f64>,
+}
+
+/// Clarabel's problem without the rows of the screened cones: `A`'s
+/// pattern restricted to the kept rows (renumbered in order), where each
+/// kept entry and row comes from, and the cone list.
+struct Reduced {
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    /// Position in [`QpBackend::a_nz`] of each kept entry.
+    take: Vec<usize>,
+    /// Full row of each kept row (ascending).
+    rows: Vec<usize>,
+    cones: Vec<SupportedConeT<f64>>,
+    a_nz: Vec<f64>,
+    b: Vec<f64>,
 }
 
 /// A subproblem solution.
@@ -227,6 +254,8 @@ impl QpBackend {
             linearized: vec![false; cones.len()],
             n_jac: jac_rows.len(),
             clarabel_cones,
+            screened: vec![false; cones.len()],
+            reduced: None,
             kkt,
             tolerance,
             refinement: true,
@@ -344,6 +373,80 @@ impl QpBackend {
         }
     }
 
+    /// Leave the cones `screened` (one flag per cone) out of the next
+    /// solves: Clarabel's problem drops their rows (its symbolic
+    /// factorisation is rebuilt when the set changes), and the solutions
+    /// carry zero duals there. For cones the caller knows to be strictly
+    /// inactive along the step (the SQP screens cones with a constant bound
+    /// well inside it); every other method still sees all rows.
+    pub fn set_screened(&mut self, screened: &[bool]) {
+        if screened == self.screened.as_slice() {
+            return;
+        }
+        self.screened.copy_from_slice(screened);
+        self.solver = None;
+        self.reduced = screened.iter().any(|&s| s).then(|| self.reduced_problem());
+    }
+
+    /// The cones left out of Clarabel's problem.
+    pub fn screened(&self) -> &[bool] {
+        &self.screened
+    }
+
+    fn reduced_problem(&self) -> Reduced {
+        let mut keep = vec![true; self.rows()];
+        for (blk, _) in self
+            .cone_blocks()
+            .into_iter()
+            .zip(&self.screened)
+            .filter(|(_, s)| **s)
+        {
+            keep[blk].iter_mut().for_each(|k| *k = false);
+        }
+        let mut new_row = vec![usize::MAX; keep.len()];
+        let rows: Vec<usize> = (0..keep.len()).filter(|&r| keep[r]).collect();
+        for (i, &r) in rows.iter().enumerate() {
+            new_row[r] = i;
+        }
+        let pat = &self.a_pattern;
+        let mut colptr = Vec::with_capacity(self.n + 1);
+        let mut rowval = Vec::new();
+        let mut take = Vec::new();
+        colptr.push(0);
+        for c in 0..self.n {
+            for k in pat.colptr[c]..pat.colptr[c + 1] {
+                let r = pat.rowval[k];
+                if keep[r] {
+                    rowval.push(new_row[r]);
+                    take.push(k);
+                }
+            }
+            colptr.push(rowval.len());
+        }
+        let cones_before =
+            usize::from(self.m_eq > 0) + usize::from(self.m_ineq + self.bound_rows.len() > 0);
+        let cones = self.clarabel_cones[..cones_before]
+            .iter()
+            .cloned()
+            .chain(
+                self.clarabel_cones[cones_before..]
+                    .iter()
+                    .zip(&self.screened)
+                    .filter(|(_, s)| !**s)
+                    .map(|(c, _)| c.clone()),
+            )
+            .collect();
+        Reduced {
+            colptr,
+            rowval,
+            a_nz: vec![0.0; take.len()],
+            b: vec![0.0; rows.len()],
+            take,
+            rows,
+            cones,
+        }
+    }
+
     /// Put the duals `z` of a solve at `y` in the exact cones' form: on a
     /// linearised cone, `(μ, −μ v/‖v‖)` with `μ` its row-0 dual, so that
     /// `Aᵀz` is the same whichever form the cone is loaded in.
@@ -426,6 +529,24 @@ impl QpBackend {
 
     /// Solve the loaded subproblem.
     pub fn solve(&mut self) -> QpSolution {
+        if let Some(r) = self.reduced.as_mut() {
+            for (v, &k) in r.a_nz.iter_mut().zip(&r.take) {
+                *v = self.a_nz[k];
+            }
+            for (v, &row) in r.b.iter_mut().zip(&r.rows) {
+                *v = self.b[row];
+            }
+        }
+        let (colptr, rowval, a_nz, b, cones) = match &self.reduced {
+            Some(r) => (&r.colptr, &r.rowval, &r.a_nz, &r.b, &r.cones),
+            None => (
+                &self.a_pattern.colptr,
+                &self.a_pattern.rowval,
+                &self.a_nz,
+                &self.b,
+                &self.clarabel_cones,
+            ),
+        };
         if self.solver.is_none() {
             let p = CscMatrix::new(
                 self.n,
@@ -435,28 +556,21 @@ impl QpBackend {
                 self.p_nz.clone(),
             );
             let a = CscMatrix::new(
-                self.rows(),
+                b.len(),
                 self.n,
-                self.a_pattern.colptr.clone(),
-                self.a_pattern.rowval.clone(),
-                self.a_nz.clone(),
+                colptr.clone(),
+                rowval.clone(),
+                a_nz.clone(),
             );
-            match DefaultSolver::new(
-                &p,
-                &self.q,
-                &a,
-                &self.b,
-                &self.clarabel_cones,
-                self.settings(),
-            ) {
+            match DefaultSolver::new(&p, &self.q, &a, b, cones, self.settings()) {
                 Ok(s) => self.solver = Some(s),
                 Err(_) => return self.failed(),
             }
         } else if let Some(s) = self.solver.as_mut() {
             let ok = s.update_P(&self.p_nz).is_ok()
-                && s.update_A(&self.a_nz).is_ok()
+                && s.update_A(a_nz).is_ok()
                 && s.update_q(&self.q).is_ok()
-                && s.update_b(&self.b).is_ok();
+                && s.update_b(b).is_ok();
             if !ok {
                 self.solver = None;
                 return self.solve();
@@ -484,10 +598,20 @@ impl QpBackend {
             }
             _ => QpStatus::Failed,
         };
+        let z = match &self.reduced {
+            Some(r) => {
+                let mut z = vec![0.0; self.b.len()];
+                for (&row, &v) in r.rows.iter().zip(&sol.z) {
+                    z[row] = v;
+                }
+                z
+            }
+            None => sol.z.clone(),
+        };
         QpSolution {
             status,
             d: sol.x.clone(),
-            z: sol.z.clone(),
+            z,
             iterations: s.info.iterations,
         }
     }
@@ -547,5 +671,90 @@ impl QpBackend {
             }
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `min ½|d|² + qᵀd` over `d ∈ R³` with `‖(d₀, d₁)‖ ≤ 1` (active:
+    /// the unconstrained minimiser is `(2, 0, 1)`) and `|d₂| ≤ 10`
+    /// (inactive); the second cone's index is 1.
+    fn backend() -> QpBackend {
+        let cones = vec![
+            ConeInstance {
+                rows: vec![vec![], vec![(0, 1.0)], vec![(1, 1.0)]],
+                constants: vec![1.0, 0.0, 0.0],
+            },
+            ConeInstance {
+                rows: vec![vec![], vec![(2, 1.0)]],
+                constants: vec![10.0, 0.0],
+            },
+        ];
+        let inf = [f64::INFINITY; 3];
+        let mut qp = QpBackend::new(
+            3,
+            0,
+            0,
+            &[],
+            &[],
+            &inf.map(|v| -v),
+            &inf,
+            &cones,
+            &[0, 1, 2],
+            &[0, 1, 2],
+            KktSolver::Qdldl,
+            1e-10,
+            false,
+        );
+        let y = [0.0; 3];
+        qp.load(
+            &[1.0; 3],
+            &[-2.0, 0.0, -1.0],
+            &[],
+            &[],
+            &y,
+            &inf.map(|v| -v),
+            &inf,
+        );
+        qp
+    }
+
+    /// Screening the inactive cone leaves the solution and the active
+    /// cone's duals as they are, with zero duals on the screened rows; the
+    /// rows and the cone blocks stay those of the full problem.
+    #[test]
+    fn screening_an_inactive_cone_leaves_the_solution() {
+        let mut full = backend();
+        let a = full.solve();
+        let mut screened = backend();
+        screened.set_screened(&[false, true]);
+        let b = screened.solve();
+        assert_eq!((a.status, b.status), (QpStatus::Solved, QpStatus::Solved));
+        assert_eq!(b.z.len(), full.rows());
+        assert_eq!(screened.cone_blocks(), full.cone_blocks());
+        for (x, e) in b.d.iter().zip([1.0, 0.0, 1.0]) {
+            assert!((x - e).abs() < 1e-8, "{:?}", b.d);
+        }
+        for (za, zb) in a.z.iter().zip(&b.z) {
+            assert!((za - zb).abs() < 1e-7, "{:?} vs {:?}", a.z, b.z);
+        }
+        assert!(b.z[3..].iter().all(|&z| z == 0.0), "{:?}", b.z);
+        // Put back, it is the full problem again.
+        screened.set_screened(&[false, false]);
+        let c = screened.solve();
+        assert!(c.d.iter().zip(&a.d).all(|(x, y)| (x - y).abs() < 1e-12));
+    }
+
+    /// Screening the active cone gives the step that violates it (the
+    /// caller's test for putting it back).
+    #[test]
+    fn screening_the_active_cone_drops_it() {
+        let mut qp = backend();
+        qp.set_screened(&[true, false]);
+        let s = qp.solve();
+        assert!((s.d[0] - 2.0).abs() < 1e-8, "{:?}", s.d);
+        assert!(s.z[..3].iter().all(|&z| z == 0.0), "{:?}", s.z);
     }
 }

@@ -14,7 +14,7 @@ use crate::newton::{NewtonFailure, NewtonSolver, NewtonStep};
 use crate::presolve::Presolve;
 use crate::problem::Derivatives;
 use crate::qp::{KktSolver, QpBackend, QpStatus};
-use crate::transcription::{Evaluation, Transcription};
+use crate::transcription::{ConeInstance, Evaluation, Transcription};
 
 /// SQP settings: one flat struct with defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +77,15 @@ pub struct Settings {
     /// `None` (the default): conic subproblems only. Measured in the
     /// README: on the ZPM problems (1e-2) a third fewer iterations.
     pub newton_kkt: Option<f64>,
+    /// Leave out of the subproblems the cones with a constant bound
+    /// (`‖v‖ ≤ t`, `t` a constant) that sit well inside it — at most half
+    /// the bound at the iterate and at the first subproblem's step — and
+    /// put each back as soon as an iterate or a step comes that near
+    /// ([`QpBackend::set_screened`]). Such a cone cannot be active along a
+    /// step that leaves it out, so the iterates are those of the full
+    /// subproblems; the factorisations are smaller (the ZPM problems'
+    /// `|σ| ≤ 1` cones are a quarter of the subproblem's rows).
+    pub cone_screening: bool,
 }
 
 /// Tight subproblem tolerance relative to the SQP tolerance (0.01 cost
@@ -93,6 +102,16 @@ const INEXACT_QP_FACTOR: f64 = 1e-3;
 /// Below this KKT residual every subproblem is solved tightly: inexact
 /// multipliers near the solution made Bryson–Denham stall at 1e-6.
 const INEXACT_KKT_MIN: f64 = 1e-4;
+
+/// A cone with a constant bound `t` is left out of the subproblems when
+/// `‖v‖ ≤ SCREEN_FRACTION · t` at the initial guess
+/// ([`Settings::cone_screening`]) ...
+const SCREEN_FRACTION: f64 = 0.5;
+/// ... until an iterate or a subproblem's step reaches
+/// `‖v‖ > RELEASE_FRACTION · t` on one of them; then every screened cone
+/// above `SCREEN_FRACTION · t` there is put back, so that its neighbours,
+/// on their way up too, do not each cost a rebuild.
+const RELEASE_FRACTION: f64 = 0.9;
 
 /// Least-squares corrections of a Newton step, at most: each one from
 /// the point the last reached, with the same factors (a simplified Newton
@@ -150,6 +169,7 @@ impl Default for Settings {
             stall_window: None,
             presolve: None,
             newton_kkt: None,
+            cone_screening: true,
         }
     }
 }
@@ -699,7 +719,14 @@ pub fn solve<D: Derivatives>(
     // the exact curvature, `HessianModel::Exact`).
     let mut held_cones: Vec<(usize, f64)> = Vec::new();
     let mut exact_gate = ExactGate::default();
+    let mut screening = Screening::new(tr, &y, settings.cone_screening);
+    screening.apply(&mut backends);
     if settings.verbose {
+        let k = screening.screened.iter().filter(|&&s| s).count();
+        eprintln!(
+            "screened {k} of {} cones (constant bound, well inside it)",
+            tr.cones.len()
+        );
         eprintln!(
             "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9} {:>2}",
             "iter", "objective", "|c|inf", "kkt", "|d|inf", "alpha", "qp", "ms", "H"
@@ -716,6 +743,13 @@ pub fn solve<D: Derivatives>(
         let it_clock = Instant::now();
         let (viol_l1, viol_inf) = Merit::violation(tr, &ev.constraints, &y);
         run.residuals.feasibility = viol_inf;
+        let released = screening.release(tr, &y);
+        if released > 0 {
+            screening.apply(&mut backends);
+            if settings.verbose {
+                eprintln!("     {released} screened cones put back (the iterate came near them)");
+            }
+        }
 
         // Subproblem at y with the current multiplier estimate; an unbounded
         // or failed subproblem is retried with more proximal weight, up to
@@ -911,6 +945,22 @@ pub fn solve<D: Derivatives>(
             qp.exact_form_duals(&y, &mut sol.z);
             run.timing.qp += clock.elapsed().as_secs_f64();
             qp_its += sol.iterations;
+            if sol.status == QpStatus::Solved {
+                let reached: Vec<f64> = y.iter().zip(&sol.d).map(|(a, b)| a + b).collect();
+                let released = screening.release(tr, &reached);
+                if released > 0 {
+                    // The step comes near cones it left out: solved again
+                    // with them.
+                    screening.apply(&mut backends);
+                    if settings.verbose {
+                        eprintln!(
+                            "     {released} screened cones put back (the step came near them), \
+                             subproblem solved again"
+                        );
+                    }
+                    continue;
+                }
+            }
             if !matches!(sol.status, QpStatus::Unbounded | QpStatus::Failed) || retries == 3 {
                 break (hess, sol);
             }
@@ -1303,6 +1353,57 @@ const STALL_RUN: usize = 5;
 
 /// The diagonal (order `n`) of a triplet matrix with values `values`,
 /// from its diagonal triplets `(position, row)`.
+/// The cones the subproblems leave out ([`Settings::cone_screening`]).
+struct Screening {
+    screened: Vec<bool>,
+}
+
+impl Screening {
+    /// Screen the cones with a constant bound `t > 0` (row 0 has no
+    /// variable) that are well inside it at `y`.
+    fn new<D: Derivatives>(tr: &Transcription<'_, D>, y: &[f64], on: bool) -> Self {
+        let screened = tr
+            .cones
+            .iter()
+            .map(|c| on && c.rows[0].is_empty() && c.constants[0] > 0.0 && well_inside(c, y))
+            .collect();
+        Self { screened }
+    }
+
+    /// If a screened cone reaches `RELEASE_FRACTION` of its bound at
+    /// `point`, put back every screened one above `SCREEN_FRACTION` there;
+    /// how many.
+    fn release<D: Derivatives>(&mut self, tr: &Transcription<'_, D>, point: &[f64]) -> usize {
+        let fraction = |j: usize| {
+            let (vals, norm) = tr.cones[j].values(point);
+            norm / vals[0]
+        };
+        let screened = || (0..tr.cones.len()).filter(|&j| self.screened[j]);
+        if !screened().any(|j| fraction(j) > RELEASE_FRACTION) {
+            return 0;
+        }
+        let put_back: Vec<usize> = screened()
+            .filter(|&j| fraction(j) > SCREEN_FRACTION)
+            .collect();
+        for &j in &put_back {
+            self.screened[j] = false;
+        }
+        put_back.len()
+    }
+
+    fn apply(&self, backends: &mut [QpBackend]) {
+        for qp in backends {
+            qp.set_screened(&self.screened);
+        }
+    }
+}
+
+/// `‖v(y)‖ ≤ SCREEN_FRACTION · t(y)`.
+fn well_inside(cone: &ConeInstance, y: &[f64]) -> bool {
+    let (vals, norm) = cone.values(y);
+    norm <= SCREEN_FRACTION * vals[0]
+}
+
 fn diagonal(n: usize, triplets: &[(usize, usize)], values: &[f64]) -> Vec<f64> {
     let mut d = vec![0.0; n];
     for &(k, r) in triplets {

@@ -119,3 +119,25 @@ fn with_exact_curvature_the_minimum_time_is_two_sqrt_d() {
     let log = assert_minimum_time(&settings);
     assert!(log.iter().any(|e| e.exact_curvature), "{log:?}");
 }
+
+/// Cone screening ([`Settings::cone_screening`]): the guess has `u = 0`, so
+/// the cone (a constant bound) starts screened; the first subproblem's
+/// step leaves it far outside, so it is put back and that subproblem
+/// solved again with it. Same optimum and SQP iterations as without
+/// screening; the first iteration's interior-point count is that of the
+/// full subproblem plus the screened one's.
+#[test]
+fn a_screened_cone_the_step_violates_is_put_back() {
+    let screened = assert_minimum_time(&Settings::default());
+    let full = assert_minimum_time(&Settings {
+        cone_screening: false,
+        ..Settings::default()
+    });
+    assert_eq!(screened.len(), full.len());
+    assert!(
+        screened[0].qp_iterations > full[0].qp_iterations,
+        "{} vs {}",
+        screened[0].qp_iterations,
+        full[0].qp_iterations
+    );
+}

@@ -325,8 +325,15 @@ pub struct SolverSpec {
     /// and peaks in fewer iterations (yaw 180° on 40 nodes: 17 against
     /// 108), and a step costs about a third of a subproblem (measured in
     /// the README). `false` turns them off.
-    #[serde(default = "default_newton")]
+    #[serde(default = "default_true")]
     pub newton: bool,
+    /// Leave the `|σ| ≤ σ_max`, `|u| ≤ u_max` and `|h| ≤ h_max` cones out
+    /// of the subproblems while they are well inside their bounds
+    /// (`zpm_solver::Settings::cone_screening`); default true: the same
+    /// iterates with smaller factorisations (measured in the README).
+    /// `false` keeps every cone in every subproblem.
+    #[serde(default = "default_true")]
+    pub cone_screening: bool,
 }
 
 /// `solver.hessian`: which curvature the SQP subproblems carry.
@@ -354,7 +361,7 @@ fn default_max_iterations() -> usize {
     200
 }
 
-fn default_newton() -> bool {
+fn default_true() -> bool {
     true
 }
 
@@ -366,7 +373,8 @@ impl Default for SolverSpec {
             hessian: HessianSpec::default(),
             presolve: None,
             kkt_refinement: false,
-            newton: default_newton(),
+            newton: default_true(),
+            cone_screening: default_true(),
         }
     }
 }
