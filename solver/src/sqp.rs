@@ -78,13 +78,15 @@ pub struct Settings {
     /// README: on the ZPM problems (1e-2) a third fewer iterations.
     pub newton_kkt: Option<f64>,
     /// Leave out of the subproblems the cones with a constant bound
-    /// (`‖v‖ ≤ t`, `t` a constant) that sit well inside it — at most half
-    /// the bound at the iterate and at the first subproblem's step — and
-    /// put each back as soon as an iterate or a step comes that near
-    /// ([`QpBackend::set_screened`]). Such a cone cannot be active along a
-    /// step that leaves it out, so the iterates are those of the full
-    /// subproblems; the factorisations are smaller (the ZPM problems'
-    /// `|σ| ≤ 1` cones are a quarter of the subproblem's rows).
+    /// (`‖v‖ ≤ t`, `t` a constant) that sit well inside it at the initial
+    /// guess (at most half the bound), and put them back once an iterate
+    /// or a subproblem's step brings one near it (above 0.9 of the bound;
+    /// a subproblem whose step did is solved again with them)
+    /// ([`QpBackend::set_screened`]). A subproblem's step that leaves such
+    /// a cone strictly inside is the full subproblem's step too, so the
+    /// iterates are the same to the subproblems' accuracy, with smaller
+    /// factorisations (the ZPM problems' `|σ| ≤ 1` cones are a quarter of
+    /// the subproblem's rows).
     pub cone_screening: bool,
 }
 
@@ -120,6 +122,20 @@ const RELEASE_FRACTION: f64 = 0.9;
 /// 1.1e-6 → 7e-8, and the merit rejects the step); three remove it (2.5e-5
 /// → 1.2e-7 → 6.6e-10); five took as many iterations as three.
 const NEWTON_CORRECTIONS: usize = 3;
+
+/// A taken Newton step has stalled when the violation it leaves is at
+/// least this share on cones it did not hold ...
+const NEWTON_STALL_SHARE: f64 = 0.5;
+/// ... and above this fraction of the violation before it. Then the next
+/// iteration is a conic subproblem, which holds those cones. Without
+/// this, yaw 90° on 60 nodes and 12 segments took two Newton steps (of
+/// 1e-6 and 4e-11) at a violation of 6.4e-8 on a cone a step had
+/// released, then the conic iteration that converged (18 iterations;
+/// 16 with it). The 24 solves of the README's family: 549 → 536
+/// iterations (yaw 90° 40/8 stays at 12; a share of 0.5 with no fall
+/// test: 537, but yaw 90° 40/8 13, its unheld violation of 4e-5 at the
+/// tenth iteration being one the next Newton step removes).
+const NEWTON_STALL_FALL: f64 = 0.1;
 
 /// The curvature in the subproblem Hessian (always convexified per node
 /// block by eigenvalue clipping).
@@ -923,7 +939,6 @@ pub fn solve<D: Derivatives>(
                     y = y_new;
                     lambda[..tr.m_eq].copy_from_slice(&step.lambda);
                     z_step = Some(newton_duals(qp, tr, &y, &step.lambda, &held, &step.mu));
-                    newton_set = Some((held, step.mu));
                     newton_after_conic = false;
                     let clock = Instant::now();
                     ev = tr.evaluate(&y, true);
@@ -931,6 +946,13 @@ pub fn solve<D: Derivatives>(
                     if !all_finite(&ev) {
                         return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
                     }
+                    // A Newton step that leaves the violation mostly on
+                    // cones it does not hold, without cutting it tenfold,
+                    // has stalled: the next iteration is conic.
+                    let unheld = unheld_cone_violation(tr, &y, &held);
+                    let (_, viol_new) = Merit::violation(tr, &ev.constraints, &y);
+                    let stalled = newton_stalled(unheld, viol_new, viol_inf, settings.tolerance);
+                    newton_set = (!stalled).then_some((held, step.mu));
                     continue 'sqp;
                 }
             }
@@ -1353,6 +1375,33 @@ const STALL_RUN: usize = 5;
 
 /// The diagonal (order `n`) of a triplet matrix with values `values`,
 /// from its diagonal triplets `(position, row)`.
+/// Whether a taken Newton step has stalled: it leaves a violation
+/// `viol_new` (∞-norm; `viol_before` before it) above `tolerance` that is
+/// mostly `unheld`, on cones it did not hold, and it did not cut the
+/// violation tenfold ([`NEWTON_STALL_SHARE`], [`NEWTON_STALL_FALL`]).
+fn newton_stalled(unheld: f64, viol_new: f64, viol_before: f64, tolerance: f64) -> bool {
+    unheld > tolerance
+        && unheld >= NEWTON_STALL_SHARE * viol_new
+        && viol_new > NEWTON_STALL_FALL * viol_before
+}
+
+/// The largest violation `‖v‖ − t` of the cones not in `held` at `y`.
+fn unheld_cone_violation<D: Derivatives>(
+    tr: &Transcription<'_, D>,
+    y: &[f64],
+    held: &[usize],
+) -> f64 {
+    tr.cones
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| !held.contains(j))
+        .map(|(_, c)| {
+            let (vals, norm) = c.values(y);
+            (norm - vals[0]).max(0.0)
+        })
+        .fold(0.0, f64::max)
+}
+
 /// The cones the subproblems leave out ([`Settings::cone_screening`]).
 struct Screening {
     screened: Vec<bool>,
@@ -1609,7 +1658,7 @@ fn print_log(e: &IterationLog) {
 
 #[cfg(test)]
 mod tests {
-    use super::{Acceptance, ExactGate, IterationLog, STALL_RUN, Trial, stalled};
+    use super::{Acceptance, ExactGate, IterationLog, STALL_RUN, Trial, newton_stalled, stalled};
 
     fn log(kkt: &[f64]) -> Vec<IterationLog> {
         kkt.iter()
@@ -1725,5 +1774,21 @@ mod tests {
             ..merit_ok
         };
         assert!(!a.accepts(&not_finite, 1.0 - 1e-13, 1.0));
+    }
+
+    /// A Newton step has stalled only when the violation it leaves is
+    /// above the tolerance, mostly on cones it did not hold, and not a
+    /// tenth of the one before (yaw 90° 60/12: 6.4e-8 on an unheld cone
+    /// after 2.5e-8).
+    #[test]
+    fn a_newton_step_stalls_on_unheld_cones_it_does_not_reduce() {
+        let tol = 1e-8;
+        assert!(newton_stalled(6.4e-8, 6.4e-8, 2.5e-8, tol));
+        // Cut tenfold: still converging (yaw 90° 40/8, 4.4e-5 after 4.6e-4).
+        assert!(!newton_stalled(4.4e-5, 4.4e-5, 4.6e-4, tol));
+        // Mostly on held rows or equalities: the Newton step's own business.
+        assert!(!newton_stalled(1e-7, 1e-6, 2e-6, tol));
+        // Within the tolerance.
+        assert!(!newton_stalled(5e-9, 5e-9, 5e-9, tol));
     }
 }
