@@ -123,19 +123,19 @@ const RELEASE_FRACTION: f64 = 0.9;
 /// → 1.2e-7 → 6.6e-10); five took as many iterations as three.
 const NEWTON_CORRECTIONS: usize = 3;
 
-/// A taken Newton step has stalled when the violation it leaves is at
-/// least this share on cones it did not hold ...
+/// A taken Newton step has stalled when the violation it leaves is above
+/// the tolerance, at least this share of it on cones it did not hold, and
+/// no smaller than the violation before it: those cones are not in its
+/// system, so more Newton steps cannot remove it, and the next iteration
+/// is a conic subproblem, which holds them. Without this, yaw 90° on 60
+/// nodes and 12 segments took two Newton steps (of 1e-6 and 4e-11) at a
+/// violation of 6.4e-8 on a cone a step had released, then the conic
+/// iteration that converged (17 iterations; 15 with it). The 24 solves of
+/// the README's family: 549 → 541 iterations; `reproduce`'s studies 1304
+/// → 1290. Also stopping a step that cut the violation less than tenfold
+/// saved more on the family (536) but misfired where the next Newton step
+/// would have finished (yaw 180° gg 80/16: 8 → 19 iterations).
 const NEWTON_STALL_SHARE: f64 = 0.5;
-/// ... and above this fraction of the violation before it. Then the next
-/// iteration is a conic subproblem, which holds those cones. Without
-/// this, yaw 90° on 60 nodes and 12 segments took two Newton steps (of
-/// 1e-6 and 4e-11) at a violation of 6.4e-8 on a cone a step had
-/// released, then the conic iteration that converged (18 iterations;
-/// 16 with it). The 24 solves of the README's family: 549 → 536
-/// iterations (yaw 90° 40/8 stays at 12; a share of 0.5 with no fall
-/// test: 537, but yaw 90° 40/8 13, its unheld violation of 4e-5 at the
-/// tenth iteration being one the next Newton step removes).
-const NEWTON_STALL_FALL: f64 = 0.1;
 
 /// The curvature in the subproblem Hessian (always convexified per node
 /// block by eigenvalue clipping).
@@ -1376,13 +1376,11 @@ const STALL_RUN: usize = 5;
 /// The diagonal (order `n`) of a triplet matrix with values `values`,
 /// from its diagonal triplets `(position, row)`.
 /// Whether a taken Newton step has stalled: it leaves a violation
-/// `viol_new` (∞-norm; `viol_before` before it) above `tolerance` that is
-/// mostly `unheld`, on cones it did not hold, and it did not cut the
-/// violation tenfold ([`NEWTON_STALL_SHARE`], [`NEWTON_STALL_FALL`]).
+/// `viol_new` (∞-norm; `viol_before` before it) above `tolerance`, mostly
+/// `unheld`, on cones it did not hold, and no smaller than before
+/// ([`NEWTON_STALL_SHARE`]).
 fn newton_stalled(unheld: f64, viol_new: f64, viol_before: f64, tolerance: f64) -> bool {
-    unheld > tolerance
-        && unheld >= NEWTON_STALL_SHARE * viol_new
-        && viol_new > NEWTON_STALL_FALL * viol_before
+    unheld > tolerance && unheld >= NEWTON_STALL_SHARE * viol_new && viol_new >= viol_before
 }
 
 /// The largest violation `‖v‖ − t` of the cones not in `held` at `y`.
@@ -1777,17 +1775,20 @@ mod tests {
     }
 
     /// A Newton step has stalled only when the violation it leaves is
-    /// above the tolerance, mostly on cones it did not hold, and not a
-    /// tenth of the one before (yaw 90° 60/12: 6.4e-8 on an unheld cone
-    /// after 2.5e-8).
+    /// above the tolerance, mostly on cones it did not hold, and no smaller
+    /// than the one before (yaw 90° 60/12: 6.4e-8 on an unheld cone after
+    /// 2.5e-8).
     #[test]
     fn a_newton_step_stalls_on_unheld_cones_it_does_not_reduce() {
         let tol = 1e-8;
         assert!(newton_stalled(6.4e-8, 6.4e-8, 2.5e-8, tol));
-        // Cut tenfold: still converging (yaw 90° 40/8, 4.4e-5 after 4.6e-4).
+        assert!(newton_stalled(6.4e-8, 6.4e-8, 6.4e-8, tol));
+        // Reduced: the next Newton step may finish it (yaw 180° gg 80/16,
+        // 3.7e-5 after 4.8e-5; yaw 90° 40/8, 4.4e-5 after 4.6e-4).
+        assert!(!newton_stalled(3.7e-5, 3.7e-5, 4.8e-5, tol));
         assert!(!newton_stalled(4.4e-5, 4.4e-5, 4.6e-4, tol));
         // Mostly on held rows or equalities: the Newton step's own business.
-        assert!(!newton_stalled(1e-7, 1e-6, 2e-6, tol));
+        assert!(!newton_stalled(1e-7, 1e-6, 1e-6, tol));
         // Within the tolerance.
         assert!(!newton_stalled(5e-9, 5e-9, 5e-9, tol));
     }
