@@ -373,7 +373,8 @@ impl QpBackend {
         }
     }
 
-    /// Leave the cones `screened` (one flag per cone) out of the next
+    /// Leave the cones `screened` (one flag per cone, in the order given
+    /// to [`QpBackend::new`]; another length panics) out of the next
     /// solves: Clarabel's problem drops their rows (its symbolic
     /// factorisation is rebuilt when the set changes), and the solutions
     /// carry zero duals there. For cones the caller knows to be strictly

@@ -739,10 +739,12 @@ pub fn solve<D: Derivatives>(
     screening.apply(&mut backends);
     if settings.verbose {
         let k = screening.screened.iter().filter(|&&s| s).count();
-        eprintln!(
-            "screened {k} of {} cones (constant bound, well inside it)",
-            tr.cones.len()
-        );
+        if k > 0 {
+            eprintln!(
+                "screened {k} of {} cones (constant bound, well inside it)",
+                tr.cones.len()
+            );
+        }
         eprintln!(
             "{:>4} {:>14} {:>10} {:>10} {:>10} {:>9} {:>5} {:>9} {:>2}",
             "iter", "objective", "|c|inf", "kkt", "|d|inf", "alpha", "qp", "ms", "H"
