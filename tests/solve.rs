@@ -28,12 +28,12 @@ fn succeeded(out: &std::process::Output) -> serde_json::Value {
 
 /// `zpm solve FILE --no-refine --json` with `extra` arguments, output
 /// under `out_dir`; the summary of a converged run as (iterations,
-/// objective, node peak in N·m·s).
+/// objective).
 fn converged_without_refinement(
     file: &std::path::Path,
     extra: &[&str],
     out_dir: &std::path::Path,
-) -> (u64, f64, f64) {
+) -> (u64, f64) {
     let out_path = out_dir.join("out");
     let mut args = vec![
         "solve",
@@ -49,7 +49,6 @@ fn converged_without_refinement(
     (
         s["solver"]["iterations"].as_u64().unwrap(),
         s["objective"].as_f64().unwrap(),
-        s["peak_momentum_nodes_Nms"].as_f64().unwrap(),
     )
 }
 
@@ -326,10 +325,7 @@ fn roll90_newton_iterations_at_most(nodes: usize, segments: usize, (num, den): (
     let extra = ["--nodes", nodes.as_str(), "--segments", segments.as_str()];
     let runs: Vec<(u64, f64)> = [plain_file, root().join("problems/roll90.json")]
         .iter()
-        .map(|file| {
-            let (its, obj, _) = converged_without_refinement(file, &extra, &out_dir);
-            (its, obj)
-        })
+        .map(|file| converged_without_refinement(file, &extra, &out_dir))
         .collect();
     let ((plain_its, plain_obj), (newton_its, newton_obj)) = (runs[0], runs[1]);
     assert!(

@@ -389,11 +389,6 @@ impl QpBackend {
         self.reduced = screened.iter().any(|&s| s).then(|| self.reduced_problem());
     }
 
-    /// The cones left out of Clarabel's problem.
-    pub fn screened(&self) -> &[bool] {
-        &self.screened
-    }
-
     fn reduced_problem(&self) -> Reduced {
         let mut keep = vec![true; self.rows()];
         for (blk, _) in self
@@ -424,8 +419,8 @@ impl QpBackend {
             }
             colptr.push(rowval.len());
         }
-        let cones_before =
-            usize::from(self.m_eq > 0) + usize::from(self.m_ineq + self.bound_rows.len() > 0);
+        // The zero and nonnegative cones come first, then one per cone.
+        let cones_before = self.clarabel_cones.len() - self.cones.len();
         let cones = self.clarabel_cones[..cones_before]
             .iter()
             .cloned()

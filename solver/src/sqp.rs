@@ -949,8 +949,8 @@ pub fn solve<D: Derivatives>(
                         return run.finish(Status::NumericalError, iter, y, lambda, ev.objective);
                     }
                     // A Newton step that leaves the violation mostly on
-                    // cones it does not hold, without cutting it tenfold,
-                    // has stalled: the next iteration is conic.
+                    // cones it does not hold, without reducing it, has
+                    // stalled: the next iteration is conic.
                     let unheld = unheld_cone_violation(tr, &y, &held);
                     let (_, viol_new) = Merit::violation(tr, &ev.constraints, &y);
                     let stalled = newton_stalled(unheld, viol_new, viol_inf, settings.tolerance);
@@ -1375,8 +1375,6 @@ impl ExactGate {
 /// Exact-curvature iterations over which the KKT residual must halve.
 const STALL_RUN: usize = 5;
 
-/// The diagonal (order `n`) of a triplet matrix with values `values`,
-/// from its diagonal triplets `(position, row)`.
 /// Whether a taken Newton step has stalled: it leaves a violation
 /// `viol_new` (∞-norm; `viol_before` before it) above `tolerance`, mostly
 /// `unheld`, on cones it did not hold, and no smaller than before
@@ -1414,7 +1412,11 @@ impl Screening {
         let screened = tr
             .cones
             .iter()
-            .map(|c| on && c.rows[0].is_empty() && c.constants[0] > 0.0 && well_inside(c, y))
+            .map(|c| {
+                on && c.rows[0].is_empty()
+                    && c.constants[0] > 0.0
+                    && bound_fraction(c, y) <= SCREEN_FRACTION
+            })
             .collect();
         Self { screened }
     }
@@ -1423,10 +1425,7 @@ impl Screening {
     /// `point`, put back every screened one above `SCREEN_FRACTION` there;
     /// how many.
     fn release<D: Derivatives>(&mut self, tr: &Transcription<'_, D>, point: &[f64]) -> usize {
-        let fraction = |j: usize| {
-            let (vals, norm) = tr.cones[j].values(point);
-            norm / vals[0]
-        };
+        let fraction = |j: usize| bound_fraction(&tr.cones[j], point);
         let screened = || (0..tr.cones.len()).filter(|&j| self.screened[j]);
         if !screened().any(|j| fraction(j) > RELEASE_FRACTION) {
             return 0;
@@ -1447,12 +1446,14 @@ impl Screening {
     }
 }
 
-/// `‖v(y)‖ ≤ SCREEN_FRACTION · t(y)`.
-fn well_inside(cone: &ConeInstance, y: &[f64]) -> bool {
+/// `‖v(y)‖ / t(y)`: how far a cone is towards its bound.
+fn bound_fraction(cone: &ConeInstance, y: &[f64]) -> f64 {
     let (vals, norm) = cone.values(y);
-    norm <= SCREEN_FRACTION * vals[0]
+    norm / vals[0]
 }
 
+/// The diagonal (order `n`) of a triplet matrix with values `values`,
+/// from its diagonal triplets `(position, row)`.
 fn diagonal(n: usize, triplets: &[(usize, usize)], values: &[f64]) -> Vec<f64> {
     let mut d = vec![0.0; n];
     for &(k, r) in triplets {
