@@ -129,6 +129,31 @@ struct Outcome {
     /// The status and whether propagation verified the path.
     status: Result<(SolveStatus, bool), String>,
     constrained: bool,
+    /// Torque-free and longer than one orbit: the class the study finds
+    /// hardest (the gyroscopic coupling with the orbit rate over several
+    /// radians makes the dynamics' curvature large).
+    long_torque_free: bool,
+    /// What the solve ended with (`None` for a set-up error or a panic).
+    detail: Option<Detail>,
+}
+
+/// Measured facts of one solve, to tell the causes of failures apart.
+struct Detail {
+    /// SQP iterations on the last mesh.
+    iterations: usize,
+    /// Scaled KKT stationarity at the end.
+    stationarity: f64,
+    /// Time of the dense peak |h| over the duration (0 … 1).
+    peak_at: f64,
+    /// Spread of the starts' objectives, (max − min)/min.
+    start_spread: f64,
+}
+
+/// Orbits flown during the maneuver (duration × orbit rate / 2π).
+fn orbits(v: &Value) -> f64 {
+    let t = v["maneuver"]["duration_s"].as_f64().unwrap_or(0.0);
+    let n = v["orbit"]["rate_rad_s"].as_f64().unwrap_or(0.0);
+    t * n / std::f64::consts::TAU
 }
 
 /// Solve cases `0..n` of seed `seed` on two threads (one start thread
@@ -146,12 +171,20 @@ fn study(seed: u64, n: usize) -> BTreeMap<usize, Outcome> {
                     }
                     let (v, label) = case(seed, k);
                     let constrained = v["cmg"].get("h0_Nms").is_some();
-                    let status = std::panic::catch_unwind(|| solve_checked(&v))
+                    let long_torque_free =
+                        v["environment"]["gravity_gradient"] == json!(false) && orbits(&v) > 1.0;
+                    let solved = std::panic::catch_unwind(|| solve_checked(&v))
                         .unwrap_or_else(|_| Err("panic".into()));
+                    let (status, detail) = match solved {
+                        Ok((st, verified, detail)) => (Ok((st, verified)), Some(detail)),
+                        Err(e) => (Err(e), None),
+                    };
                     let o = Outcome {
                         label,
                         status,
                         constrained,
+                        long_torque_free,
+                        detail,
                     };
                     results.lock().unwrap().insert(k, o);
                 }
@@ -161,8 +194,9 @@ fn study(seed: u64, n: usize) -> BTreeMap<usize, Outcome> {
     results.into_inner().unwrap()
 }
 
-/// Solve one case as `zpm solve` does and check its outputs.
-fn solve_checked(v: &Value) -> Result<(SolveStatus, bool), String> {
+/// Solve one case as `zpm solve` does and check its outputs: the status,
+/// whether propagation verified the path, and the solve's measured facts.
+fn solve_checked(v: &Value) -> Result<(SolveStatus, bool, Detail), String> {
     let p = Problem::from_json_str(Path::new("family.json"), &v.to_string())
         .map_err(|e| e.to_string())?;
     let r = pipeline::run_on(p, None, false, 1).map_err(|e| e.to_string())?;
@@ -184,7 +218,28 @@ fn solve_checked(v: &Value) -> Result<(SolveStatus, bool), String> {
             );
         }
     }
-    Ok((r.status, r.verification.passed))
+    let d = &r.dense;
+    let top = (0..d.h_norm_nms.len())
+        .max_by(|&a, &b| d.h_norm_nms[a].total_cmp(&d.h_norm_nms[b]))
+        .unwrap_or(0);
+    let duration = d.t_s.last().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
+    let objectives: Vec<f64> = r.starts.iter().map(|s| s.objective).collect();
+    let lo = objectives.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = objectives.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let detail = Detail {
+        iterations: r
+            .mesh_history
+            .last()
+            .map_or(r.plan.solution.iterations, |m| m.iterations),
+        stationarity: r.plan.solution.residuals.stationarity,
+        peak_at: d.t_s.get(top).copied().unwrap_or(0.0) / duration,
+        start_spread: if objectives.len() > 1 {
+            (hi - lo) / lo.abs()
+        } else {
+            0.0
+        },
+    };
+    Ok((r.status, r.verification.passed, detail))
 }
 
 /// The study's tally as markdown.
@@ -213,17 +268,79 @@ fn report(seed: u64, outcomes: &BTreeMap<usize, Outcome>) -> String {
         pct(free_ok, free),
         pct(definite, n),
     );
-    s += "| case | problem | status | path verified |\n|---:|---|---|---|\n";
+    s += "| case | problem | status | path verified | last-mesh SQP iterations | stationarity | peak at t/T | starts' objective spread |\n|---:|---|---|---|---:|---:|---:|---:|\n";
+    let definite =
+        |o: &Outcome| is(o, SolveStatus::Converged) || is(o, SolveStatus::SubproblemInfeasible);
     for (k, o) in outcomes {
-        let definite = is(o, SolveStatus::Converged) || is(o, SolveStatus::SubproblemInfeasible);
-        if !definite {
+        if !definite(o) {
             let (st, v) = match &o.status {
                 Ok((st, v)) => (st.as_str().to_string(), if *v { "yes" } else { "no" }),
                 Err(e) => (e.clone(), "–"),
             };
-            s += &format!("| {k} | {} | {st} | {v} |\n", o.label);
+            let facts = o
+                .detail
+                .as_ref()
+                .map_or("| – | – | – | –".to_string(), |d| {
+                    format!(
+                        "| {} | {:.1e} | {:.2} | {:.1e}",
+                        d.iterations, d.stationarity, d.peak_at, d.start_spread
+                    )
+                });
+            s += &format!("| {k} | {} | {st} | {v} {facts} |\n", o.label);
         }
     }
+    s += &classes(outcomes, &definite, &|o| is(o, SolveStatus::Converged));
+    s
+}
+
+/// The shares by class: torque-free maneuvers longer than one orbit
+/// against the others, and where the failures' peaks sit.
+fn classes(
+    outcomes: &BTreeMap<usize, Outcome>,
+    definite: &dyn Fn(&Outcome) -> bool,
+    converged: &dyn Fn(&Outcome) -> bool,
+) -> String {
+    let of = |long: bool| {
+        let class: Vec<&Outcome> = outcomes
+            .values()
+            .filter(|o| o.long_torque_free == long)
+            .collect();
+        let n = class.len();
+        let c = class.iter().filter(|o| converged(o)).count();
+        let d = class.iter().filter(|o| definite(o)).count();
+        (n, c, d)
+    };
+    let pct = |a: usize, b: usize| 100.0 * a as f64 / b.max(1) as f64;
+    let (nl, cl, dl) = of(true);
+    let (no, co, d_o) = of(false);
+    let failures: Vec<&Detail> = outcomes
+        .values()
+        .filter(|o| !definite(o))
+        .filter_map(|o| o.detail.as_ref())
+        .collect();
+    let at_end = failures.iter().filter(|d| d.peak_at > 0.99).count();
+    let mut stat: Vec<f64> = failures.iter().map(|d| d.stationarity).collect();
+    stat.sort_by(f64::total_cmp);
+    let median = stat.get(stat.len() / 2).copied().unwrap_or(f64::NAN);
+    let mut s = String::from("\nBy class (measured on this sample):\n\n");
+    s += "| class | cases | converged and verified | definite |\n|---|---:|---:|---:|\n";
+    s += &format!(
+        "| no gravity gradient, longer than one orbit | {nl} | {cl} ({:.1} %) | {dl} ({:.1} %) |\n",
+        pct(cl, nl),
+        pct(dl, nl)
+    );
+    s += &format!(
+        "| the others | {no} | {co} ({:.1} %) | {d_o} ({:.1} %) |\n\n",
+        pct(co, no),
+        pct(d_o, no)
+    );
+    s += &format!(
+        "Of the {} cases without a definite answer, {at_end} have their peak |h| at the final \
+         time (pinned by the end state: what is left to converge is the torque regulariser); \
+         the median final stationarity of the {} is {median:.1e} (tolerance 1e-8).\n",
+        failures.len(),
+        failures.len()
+    );
     s
 }
 
@@ -264,4 +381,37 @@ fn dump_case() {
     let (v, _) = case(seed, k);
     let path = std::env::var("ZPM_FAMILY_DUMP").unwrap_or_else(|_| "/tmp/family.json".into());
     std::fs::write(path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+}
+
+/// A long torque-free roll (seed 1, case 7: 19° in 9409 s, 1.7 orbits, a
+/// near-degenerate station) whose peak |h| is pinned by the end state, so
+/// that the known minimum peak is the analytic torque-free bound itself and
+/// only the torque regulariser's flat valley is left to converge: the SQP
+/// alone stalls there (stationarity ~1e-6 after 80 iterations), the
+/// interior-point finish converges it. One start, to keep the default run
+/// short.
+#[test]
+fn a_long_torque_free_maneuver_converges_through_the_interior_point_finish() {
+    let (mut v, _) = case(1, 7);
+    v["solver"] = json!({ "starts": 1 });
+    let solve = |v: &Value| {
+        let p = Problem::from_json_str(Path::new("family-7.json"), &v.to_string()).unwrap();
+        pipeline::run_on(p, None, false, 1).unwrap()
+    };
+    let r = solve(&v);
+    assert_eq!(r.status, SolveStatus::Converged);
+    assert!(r.verification.passed);
+    // Per gyro, as the bound is stated.
+    let (peak, bound) = (r.per_gyro_peak_nms(), r.bound_nms());
+    assert!(
+        (peak / bound - 1.0).abs() < 1e-5,
+        "peak per gyro {peak} against the bound {bound}"
+    );
+    v["solver"]["interior_finish"] = json!(false);
+    let without = solve(&v);
+    assert_ne!(
+        without.status,
+        SolveStatus::Converged,
+        "the SQP alone converged"
+    );
 }

@@ -35,6 +35,7 @@ const MALFORMED: &[(&str, &str)] = &[
     ("number_overflow", "maneuver.duration_s"),
     ("syntax_error", "orbit"),
     ("tolerance_out_of_range", "solver.tolerance"),
+    ("interior_finish_not_bool", "solver.interior_finish"),
     ("too_many_segments", "transcription.segments"),
     ("trailing_garbage", "(document)"),
     ("triangle_violated", "station.inertia_kg_m2"),

@@ -478,21 +478,7 @@ impl Structure {
         {
             return Err(NewtonFailure::Indefinite);
         }
-        let matrix = CscMatrix::new(
-            size,
-            size,
-            pattern.colptr.clone(),
-            pattern.rowval.clone(),
-            vec![1.0; pattern.nnz()],
-        );
-        let signs: Vec<i8> = (0..size).map(|i| if i < n { 1 } else { -1 }).collect();
-        let settings = QDLDLSettingsBuilder::default()
-            .logical(true)
-            .Dsigns(signs)
-            .build()
-            .map_err(|_| NewtonFailure::Indefinite)?;
-        let factor = QDLDLFactorisation::new(&matrix, Some(settings))
-            .map_err(|_| NewtonFailure::Indefinite)?;
+        let factor = quasi_definite_factor(&pattern, n).ok_or(NewtonFailure::Indefinite)?;
         Ok(Self {
             positions: (0..pattern.nnz()).collect(),
             pattern,
@@ -500,6 +486,30 @@ impl Structure {
             factor,
         })
     }
+}
+
+/// The symbolic QDLDL factorisation (AMD) of an upper-triangle pattern
+/// whose first `n` pivots are expected positive and the others negative
+/// (a quasi-definite matrix); `None` if QDLDL refuses the pattern.
+pub(crate) fn quasi_definite_factor(
+    pattern: &Pattern,
+    n: usize,
+) -> Option<QDLDLFactorisation<f64>> {
+    let size = pattern.ncols;
+    let matrix = CscMatrix::new(
+        size,
+        size,
+        pattern.colptr.clone(),
+        pattern.rowval.clone(),
+        vec![1.0; pattern.nnz()],
+    );
+    let signs: Vec<i8> = (0..size).map(|i| if i < n { 1 } else { -1 }).collect();
+    let settings = QDLDLSettingsBuilder::default()
+        .logical(true)
+        .Dsigns(signs)
+        .build()
+        .ok()?;
+    QDLDLFactorisation::new(&matrix, Some(settings)).ok()
 }
 
 /// One augmented system: stored values `base + ρ gram` on the structure's

@@ -1,6 +1,6 @@
 //! SQP settings of a problem, from its `solver` section.
 
-use zpm_solver::{HessianModel, Settings};
+use zpm_solver::{HessianModel, INTERIOR_ITERATIONS, Settings};
 
 use crate::problem::{HessianSpec, Problem};
 
@@ -23,6 +23,7 @@ pub fn settings(p: &Problem, verbose: bool) -> Settings {
         verbose,
         kkt_refinement: p.solver.kkt_refinement,
         newton_kkt: p.solver.newton.then_some(NEWTON_KKT),
+        interior_finish: p.solver.interior_finish.then_some(INTERIOR_ITERATIONS),
         cone_screening: p.solver.cone_screening,
         hessian: match p.solver.hessian {
             HessianSpec::Objective => HessianModel::Objective,

@@ -461,6 +461,12 @@ pub struct SolverSpec {
     /// cone in every subproblem.
     #[serde(default = "default_true")]
     pub cone_screening: bool,
+    /// Hand an SQP run that stalls or reaches its iteration limit to the
+    /// interior-point finish (`zpm_solver::Settings::interior_finish`);
+    /// default true: it converges most runs whose SQP the missing
+    /// constraint curvature leaves linear. `false` ends them stalled.
+    #[serde(default = "default_true")]
+    pub interior_finish: bool,
 }
 
 /// `solver.hessian`: which curvature the SQP subproblems carry.
@@ -504,6 +510,7 @@ impl Default for SolverSpec {
             kkt_refinement: false,
             newton: default_true(),
             cone_screening: default_true(),
+            interior_finish: default_true(),
         }
     }
 }

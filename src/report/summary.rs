@@ -56,6 +56,7 @@ pub fn solver_json(r: &Solve) -> serde_json::Value {
             "qp": s.timing.qp,
             "line_search": s.timing.line_search,
             "newton": s.timing.newton,
+            "interior": s.timing.interior,
         },
     })
 }

@@ -80,6 +80,8 @@ pub struct Timing {
     /// Active-set Newton steps: their Hessians, factorisations, solves
     /// and merit tests, taken or not.
     pub newton: f64,
+    /// The interior-point finish.
+    pub interior: f64,
     /// Everything.
     pub total: f64,
 }
@@ -93,6 +95,7 @@ impl Timing {
         self.qp += other.qp;
         self.line_search += other.line_search;
         self.newton += other.newton;
+        self.interior += other.interior;
         self.total += other.total;
     }
 }

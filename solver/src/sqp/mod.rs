@@ -35,7 +35,7 @@ mod workspace;
 use std::time::Instant;
 
 pub use log::{IterationLog, Residuals, SqpResult, StepKind, Timing};
-pub use settings::{HessianModel, Interrupt, SecondOrderCorrection, Settings};
+pub use settings::{HessianModel, INTERIOR_ITERATIONS, Interrupt, SecondOrderCorrection, Settings};
 
 use crate::error::SolverError;
 use crate::nlp::{Evaluation, Nlp};
@@ -68,7 +68,18 @@ pub fn solve<P: Nlp + Send>(
         )));
     }
     let mut sqp = Sqp::new(nlp, y0, settings);
-    let (status, iterations) = sqp.run();
+    let (mut status, mut iterations) = sqp.run();
+    if matches!(status, Status::Stalled | Status::IterationLimit)
+        && let Some(limit) = settings.interior_finish
+        && let Some(f) = sqp.interior_finish(limit)
+    {
+        sqp.y = f.y;
+        sqp.lambda = f.lambda;
+        sqp.run.residuals = f.residuals;
+        sqp.reevaluate();
+        iterations += f.iterations;
+        status = Status::Converged;
+    }
     sqp.finish(status, iterations)
 }
 
@@ -248,6 +259,34 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         let clock = Instant::now();
         self.ev = self.nlp.evaluate(&self.y, true);
         self.run.timing.derivatives += clock.elapsed().as_secs_f64();
+    }
+
+    /// The interior-point finish from the current point and multipliers,
+    /// in at most `limit` iterations, within the run's time budget (timed).
+    fn interior_finish(&mut self, limit: usize) -> Option<crate::interior::Finish> {
+        let clock = Instant::now();
+        let start = crate::interior::WarmStart {
+            y: &self.y,
+            lambda: &self.lambda,
+        };
+        let (settings, run) = (self.settings, &self.run);
+        let go_on = || {
+            settings.budget_spent().is_none()
+                && !settings.time_limit_s.is_some_and(|t| run.elapsed_s() >= t)
+        };
+        if settings.verbose {
+            eprintln!("interior-point finish");
+        }
+        let found = crate::interior::finish(
+            &mut *self.nlp,
+            &start,
+            settings.tolerance,
+            limit,
+            settings.verbose,
+            &go_on,
+        );
+        self.run.timing.interior += clock.elapsed().as_secs_f64();
+        found
     }
 
     /// The result, or the backend's set-up error behind a numerical error.

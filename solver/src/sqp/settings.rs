@@ -62,6 +62,11 @@ pub struct Settings {
     /// failed step the next iteration is conic too. `None`: conic
     /// subproblems only.
     pub newton_kkt: Option<f64>,
+    /// Hand a run that stalls or reaches the iteration limit to the
+    /// interior-point finish ([`crate::interior`]), which converges where
+    /// the subproblem's missing curvature leaves the SQP linear; its
+    /// iterations, at most.
+    pub interior_finish: Option<usize>,
     /// Leave out of the subproblems the cones with a constant bound
     /// (`‖v‖ ≤ t`, `t` a constant) that sit well inside it at the initial
     /// guess (at most half the bound), and put them back once an iterate
@@ -160,6 +165,10 @@ pub enum SecondOrderCorrection {
     Off,
 }
 
+/// Iterations of the interior-point finish, at most: it takes 50–200 on
+/// the stalled torque-free family cases, from the SQP's point.
+pub const INTERIOR_ITERATIONS: usize = 300;
+
 impl Default for Settings {
     fn default() -> Self {
         Self {
@@ -186,6 +195,7 @@ impl Default for Settings {
             hessian: HessianModel::default(),
             stall_window: None,
             newton_kkt: None,
+            interior_finish: Some(INTERIOR_ITERATIONS),
             cone_screening: true,
             time_limit_s: None,
             deadline: None,
