@@ -556,7 +556,9 @@ fn solve_augmented(
             && st.factor.positive_inertia() == n;
         if minimum {
             let rhs = augmented_rhs(n, system.b1, system.b2, system.a_entries, rho);
-            if let Some(x) = refined_solve(&mut st.factor, &st.pattern, &values, rhs) {
+            let refinement = (REFINE_MAX + 1, REFINE_ACCEPT);
+            if let Some(x) = refined_solve(&mut st.factor, (&st.pattern, &values), rhs, refinement)
+            {
                 return Some((x, rho, values));
             }
         }
@@ -591,20 +593,22 @@ fn augmented_rhs(
 }
 
 /// Solve with the factors, refined on the unregularised matrix (`values`,
-/// upper triangle on `pattern`); `None` unless finite and accurate to
-/// [`REFINE_ACCEPT`].
-fn refined_solve(
+/// upper triangle on `pattern`) in at most `passes` residual evaluations
+/// (to [`REFINE_TOL`]), then GMRES preconditioned by the factors where the
+/// best iterate is above `accept` (relative); `None` unless finite and
+/// accurate to `accept`.
+pub(crate) fn refined_solve(
     factor: &mut QDLDLFactorisation<f64>,
-    pattern: &Pattern,
-    values: &[f64],
+    (pattern, values): (&Pattern, &[f64]),
     rhs: Vec<f64>,
+    (passes, accept): (usize, f64),
 ) -> Option<Vec<f64>> {
     let scale = max_abs(&rhs).max(f64::MIN_POSITIVE);
     let mut x = rhs.clone();
     factor.solve(&mut x);
     let mut residual = vec![0.0; x.len()];
     let mut best = (f64::INFINITY, x.clone());
-    for _ in 0..=REFINE_MAX {
+    for _ in 0..passes {
         symmetric_residual(pattern, values, &x, &rhs, &mut residual);
         let err = max_abs(&residual);
         if !err.is_finite() {
@@ -623,7 +627,7 @@ fn refined_solve(
         factor.solve(&mut residual);
         x.iter_mut().zip(&residual).for_each(|(a, e)| *a += e);
     }
-    if best.0 <= REFINE_ACCEPT * scale {
+    if best.0 <= accept * scale {
         return Some(best.1);
     }
     // GMRES with the factors as preconditioner, from the best iterate.
@@ -634,7 +638,7 @@ fn refined_solve(
         &rhs,
         best.1,
         GMRES_RESTART,
-        REFINE_ACCEPT * scale,
+        accept * scale,
     )
 }
 

@@ -46,8 +46,8 @@ use clarabel::qdldl::QDLDLFactorisation;
 
 use crate::newton::quasi_definite_factor;
 use crate::nlp::{ConeInstance, Evaluation, Nlp};
-use crate::sqp::Residuals;
-use system::{Assembly, Item, Layout, assemble, item_gradient, items_values, solve_al};
+use crate::sqp::{Residuals, along};
+use system::{Assembly, Item, Layout, assemble, item_gradients, items_values, solve_al};
 
 /// First barrier parameter (scaled units): small enough that the barrier
 /// keeps the SQP's basin (IPOPT's 0.1 moved pitch90_gg's 91-node stage to
@@ -147,8 +147,11 @@ struct Finisher<'a, P: Nlp> {
     stored: Vec<f64>,
     it: Iterate,
     ev: Evaluation,
-    /// `G` at the iterate.
+    /// `G` at the iterate and its gradients (computed once per point: the
+    /// residuals, the right-hand side and every factorisation try read
+    /// them).
     g: Vec<f64>,
+    grads: Vec<Vec<(usize, f64)>>,
     /// The last direction's system, and the `ρ` it was solved with.
     system: Option<SystemData>,
     solved_rho: f64,
@@ -248,6 +251,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         let layout = Layout::new(&*nlp, &ev, &y);
         let factor = quasi_definite_factor(&layout.pattern, n)?;
         let g = items_values(&layout, &cones, &ev, &y);
+        let grads = item_gradients(&*nlp, &layout.items, &ev, &y, &layout.columns);
         let mu = MU_START;
         let s: Vec<f64> = g
             .iter()
@@ -295,6 +299,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
             it,
             ev,
             g,
+            grads,
             system: None,
             solved_rho: 1.0,
             alpha: 0.0,
@@ -328,11 +333,11 @@ impl<'a, P: Nlp> Finisher<'a, P> {
     fn lagrangian_gradient(&self) -> Vec<f64> {
         let (layout, it, ev) = (&self.layout, &self.it, &self.ev);
         let mut r = ev.gradient.clone();
-        for (q, &item) in layout.items.iter().enumerate() {
+        for (q, (&item, grad)) in layout.items.iter().zip(&self.grads).enumerate() {
             if let Item::Row(_) = item {
                 continue;
             }
-            for (c, v) in item_gradient(&*self.nlp, item, ev, &it.y, &layout.columns) {
+            for &(c, v) in grad {
                 r[c] += it.w[q] * v;
             }
         }
@@ -424,12 +429,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
             })
             .collect();
         let forms = ItemForms::new(&it.s, &it.w);
-        let grads: Vec<Vec<(usize, f64)>> = self
-            .layout
-            .items
-            .iter()
-            .map(|&item| item_gradient(&*self.nlp, item, &self.ev, &it.y, &self.layout.columns))
-            .collect();
+        let grads = &self.grads;
         let r3: Vec<f64> = (0..grads.len())
             .map(|q| -self.g[q] - mu / it.w[q])
             .collect();
@@ -454,17 +454,9 @@ impl<'a, P: Nlp> Finisher<'a, P> {
             rhs[n + m_eq + q] = forms.row[q] * r3[q];
         }
         let x = self.factorise_and_solve(&hess, &sigma, &forms, &rhs)?;
-        let sys = SystemData {
-            rhs,
-            grads,
-            forms,
-            r3,
-        };
-        let dir = self.completed(
-            x[..n].to_vec(),
-            x[n..n + m_eq].to_vec(),
-            sys.item_steps(&x, n + m_eq),
-        );
+        let sys = SystemData { rhs, forms, r3 };
+        let dw = sys.item_steps(&self.grads, &x, n + m_eq);
+        let dir = self.completed(x[..n].to_vec(), x[n..n + m_eq].to_vec(), dw);
         // A second-order correction solves the same system for another
         // right-hand side.
         self.system = Some(sys);
@@ -497,6 +489,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
                 w: &self.it.w,
                 rho,
                 eq_rows: &self.layout.eq_rows,
+                grads: &self.grads,
             };
             trip.clear();
             let items = (&self.layout.items[..], &self.layout.columns, n, m_eq);
@@ -653,20 +646,8 @@ impl<'a, P: Nlp> Finisher<'a, P> {
     /// The point `α` along `dir`, with its evaluation and items, when
     /// finite.
     fn trial(&mut self, dir: &Direction, alpha: f64) -> Option<Trial> {
-        let y: Vec<f64> = self
-            .it
-            .y
-            .iter()
-            .zip(&dir.dy)
-            .map(|(a, b)| a + alpha * b)
-            .collect();
-        let s: Vec<f64> = self
-            .it
-            .s
-            .iter()
-            .zip(&dir.ds)
-            .map(|(a, b)| a + alpha * b)
-            .collect();
+        let y = along(&self.it.y, &dir.dy, alpha);
+        let s = along(&self.it.s, &dir.ds, alpha);
         let ev = self.nlp.evaluate(&y, false);
         if !(ev.objective.is_finite() && ev.constraints.iter().all(|v| v.is_finite())) {
             return None;
@@ -687,7 +668,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         }
         let system = (&self.layout, &self.stored[..], self.solved_rho);
         let x = solve_al(&mut self.factor, system, &*self.nlp, &self.ev, &rhs)?;
-        let dw = self.system.as_ref()?.item_steps(&x, n + m_eq);
+        let dw = self.system.as_ref()?.item_steps(&self.grads, &x, n + m_eq);
         Some(self.completed(x[..n].to_vec(), x[n..n + m_eq].to_vec(), dw))
     }
 
@@ -767,6 +748,13 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         self.it = next;
         self.ev = self.nlp.evaluate(&self.it.y, true);
         self.g = items_values(&self.layout, &self.cones, &self.ev, &self.it.y);
+        self.grads = item_gradients(
+            &*self.nlp,
+            &self.layout.items,
+            &self.ev,
+            &self.it.y,
+            &self.layout.columns,
+        );
     }
 }
 
@@ -776,22 +764,21 @@ type Trial = (Vec<f64>, Vec<f64>, Evaluation, Vec<f64>);
 /// What a second-order correction reuses of the last direction's system.
 struct SystemData {
     rhs: Vec<f64>,
-    grads: Vec<Vec<(usize, f64)>>,
     forms: ItemForms,
     r3: Vec<f64>,
 }
 
 impl SystemData {
     /// The items' multiplier steps from a solution `x` (items' rows from
-    /// `first`): `Σ (∇Gᵀdy − r₃)` where condensed, the row's unknown
-    /// `z'/(1 − ρD)` in row form.
-    fn item_steps(&self, x: &[f64], first: usize) -> Vec<f64> {
-        (0..self.grads.len())
+    /// `first`; `grads` the items' gradients): `Σ (∇Gᵀdy − r₃)` where
+    /// condensed, the row's unknown `z'/(1 − ρD)` in row form.
+    fn item_steps(&self, grads: &[Vec<(usize, f64)>], x: &[f64], first: usize) -> Vec<f64> {
+        (0..grads.len())
             .map(|q| {
                 if self.forms.row[q] > 0.0 {
                     x[first + q] / self.forms.row_scale[q]
                 } else {
-                    let gd: f64 = self.grads[q].iter().map(|&(c, v)| v * x[c]).sum();
+                    let gd: f64 = grads[q].iter().map(|&(c, v)| v * x[c]).sum();
                     self.forms.weight[q] * (gd - self.r3[q])
                 }
             })

@@ -3,17 +3,17 @@
 
 use clarabel::qdldl::QDLDLFactorisation;
 
+use crate::newton::refined_solve;
 use crate::nlp::{ConeInstance, Evaluation, Nlp};
 use crate::sparse::Pattern;
 
-/// Iterative refinement: at most this many corrections, until the
-/// residual is this small relative to the right-hand side; a solve left
-/// above the acceptance level goes to GMRES (preconditioned by the
-/// factors), with this basis and these cycles.
+/// Iterative refinement ([`refined_solve`]): residual evaluations, at
+/// most, and the relative accuracy a solve must reach (directly or
+/// through GMRES). 1e-8, not the Newton step's 1e-10: at `μ ≈ 1e-9` the
+/// condensed system does not reach 1e-10, and the shifts that make it
+/// reach it stall the iteration.
 const REFINE_MAX: usize = 10;
-const REFINE_TOL: f64 = 1e-14;
 const REFINE_ACCEPT: f64 = 1e-8;
-const GMRES_RESTART: (usize, usize) = (40, 3);
 
 /// One inequality of `G ≤ 0`.
 #[derive(Clone, Copy)]
@@ -88,6 +88,8 @@ pub(super) struct Assembly<'a> {
     pub(super) rho: f64,
     /// Per equality row, its Jacobian triplets (positions in the values).
     pub(super) eq_rows: &'a [Vec<usize>],
+    /// Per item, `∇G_q` at the point ([`item_gradient`]).
+    pub(super) grads: &'a [Vec<(usize, f64)>],
 }
 
 /// The KKT matrix's triplets, always in the same order, as
@@ -175,8 +177,7 @@ pub(super) fn assemble<P: Nlp>(
     }
     // The items: weight × ∇G_q ∇G_qᵀ, and each item's row (decoupled where
     // it is condensed).
-    for (q, item) in items.iter().enumerate() {
-        let grad = item_gradient(nlp, *item, ev, y, columns);
+    for (q, grad) in a.grads.iter().enumerate() {
         for p1 in 0..grad.len() {
             for p2 in p1..grad.len() {
                 put(
@@ -187,15 +188,29 @@ pub(super) fn assemble<P: Nlp>(
             }
         }
         let row = n + m_eq + q;
-        for &(c, v) in &grad {
+        for &(c, v) in grad {
             put(c, row, a.item_row[q] * v);
         }
         put(row, row, a.item_dual[q]);
     }
 }
 
+/// Every item's gradient at `y` ([`item_gradient`]).
+pub(super) fn item_gradients<P: Nlp>(
+    nlp: &P,
+    items: &[Item],
+    ev: &Evaluation,
+    y: &[f64],
+    columns: &Columns,
+) -> Vec<Vec<(usize, f64)>> {
+    items
+        .iter()
+        .map(|&item| item_gradient(nlp, item, ev, y, columns))
+        .collect()
+}
+
 /// `∇G_q` at `y` as sorted distinct `(column, value)`.
-pub(super) fn item_gradient<P: Nlp>(
+fn item_gradient<P: Nlp>(
     nlp: &P,
     item: Item,
     ev: &Evaluation,
@@ -307,6 +322,7 @@ impl Layout {
             cone_cols,
             ineq_rows,
         };
+        let grads = item_gradients(nlp, &items, ev, y, &columns);
         let a = Assembly {
             hess: &zeros_h,
             diag: &zeros_n,
@@ -316,6 +332,7 @@ impl Layout {
             w: &zeros_i,
             rho: 0.0,
             eq_rows: &eq_rows,
+            grads: &grads,
         };
         assemble(nlp, (&items, &columns, n, m_eq), ev, y, &a, |r, c, _| {
             rows.push(r);
@@ -336,21 +353,6 @@ impl Layout {
     }
 }
 
-/// `out = b − M x` for the symmetric `M` stored as its upper triangle.
-fn residual(pattern: &Pattern, values: &[f64], x: &[f64], b: &[f64]) -> Vec<f64> {
-    let mut out = b.to_vec();
-    for c in 0..pattern.ncols {
-        for k in pattern.colptr[c]..pattern.colptr[c + 1] {
-            let r = pattern.rowval[k];
-            out[r] -= values[k] * x[c];
-            if r != c {
-                out[c] -= values[k] * x[r];
-            }
-        }
-    }
-    out
-}
-
 /// Solve the factorised system for `rhs` (the unaugmented right-hand
 /// side): augmented by `ρ J_Eᵀ b₂`, refined on the stored matrix; `None`
 /// if not accurate.
@@ -369,41 +371,10 @@ pub(super) fn solve_al<P: Nlp>(
             b[jc[k]] += rho * ev.jacobian[k] * rhs[n + r];
         }
     }
-    let mut x = b.clone();
-    factor.solve(&mut x);
-    let scale = b.iter().fold(f64::MIN_POSITIVE, |a, v| a.max(v.abs()));
-    let mut best = (f64::INFINITY, x.clone());
-    for _ in 0..REFINE_MAX {
-        let mut res = residual(&layout.pattern, stored, &x, &b);
-        let err = res.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        if !err.is_finite() {
-            break;
-        }
-        if err < best.0 {
-            best = (err, x.clone());
-        }
-        if err <= REFINE_TOL * scale || err > 10.0 * best.0 {
-            break;
-        }
-        factor.solve(&mut res);
-        x.iter_mut().zip(&res).for_each(|(a, e)| *a += e);
-    }
-    if best.0 <= REFINE_ACCEPT * scale {
-        return Some(best.1);
-    }
-    // GMRES preconditioned by the factors, from the best iterate.
-    let apply = |v: &[f64], out: &mut [f64]| {
-        let r = residual(&layout.pattern, stored, v, &vec![0.0; v.len()]);
-        for (o, ri) in out.iter_mut().zip(r) {
-            *o = -ri;
-        }
-    };
-    crate::krylov::gmres(
-        apply,
-        |v| factor.solve(v),
-        &b,
-        best.1,
-        GMRES_RESTART,
-        REFINE_ACCEPT * scale,
+    refined_solve(
+        factor,
+        (&layout.pattern, stored),
+        b,
+        (REFINE_MAX, REFINE_ACCEPT),
     )
 }
