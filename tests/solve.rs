@@ -227,13 +227,15 @@ fn yaw90_gg_refines_the_mesh_until_it_is_converged_and_verified() {
 }
 
 #[test]
-fn too_small_gyros_find_no_path() {
-    // h0 = 400 N·m·s < 2200 / 4.35: no ZPM path can exist.
+fn too_small_gyros_report_the_minimum_peak_they_lack() {
+    // h0 = 400 N·m·s: |h| ≤ 4.35 · 400 = 1740 N·m·s, below yaw90's
+    // minimum peak (about 2200 N·m·s), so no path fits the array; the
+    // evidence is the minimum-peak optimum without the limit.
     let dir = tmp("h0");
     std::fs::create_dir_all(&dir).unwrap();
+    let base = root().join("problems/yaw90.json");
     let mut spec: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(&base).unwrap()).unwrap();
     spec["cmg"]["h0_Nms"] = serde_json::json!(400.0);
     let f = dir.join("yaw90_h0_400.json");
     std::fs::write(&f, spec.to_string()).unwrap();
@@ -246,11 +248,31 @@ fn too_small_gyros_find_no_path() {
     ]);
     assert_eq!(out.status.code(), Some(1));
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("no path found"), "{text}");
+    assert!(text.contains("no path within the momentum limit"), "{text}");
+    let traj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("trajectory.json")).unwrap())
+            .unwrap();
+    assert_eq!(traj["status"], "peak-above-limit");
+    let check = &traj["solver"]["limit_check"];
+    assert_eq!(check["outcome"], "above", "{check}");
+    assert!((check["limit_Nms"].as_f64().unwrap() - 1740.0).abs() < 1e-9);
+    // The minimum peak is the unlimited problem's optimum.
+    let p_star = check["minimum_peak_Nms"].as_f64().unwrap();
+    let free = zpm(&[
+        "solve",
+        base.to_str().unwrap(),
+        "--json",
+        "--out",
+        dir.join("free").to_str().unwrap(),
+    ]);
+    assert_eq!(free.status.code(), Some(0));
+    let free: serde_json::Value = serde_json::from_slice(&free.stdout).unwrap();
+    let p_free = free["peak_momentum_nodes_Nms"].as_f64().unwrap();
     assert!(
-        !out_dir.join("trajectory.json").exists(),
-        "a trajectory was claimed"
+        (p_star / p_free - 1.0).abs() < 1e-6,
+        "{p_star} against {p_free}"
     );
+    assert!(traj["verification"]["passed"].as_bool().unwrap());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -5,6 +5,7 @@
 
 pub mod dense;
 pub mod interrupt;
+pub mod limit;
 pub mod plan;
 pub mod propagate;
 pub mod refine;
@@ -44,6 +45,9 @@ pub struct Solve {
     /// The meshes of the refinement, the last one this solve's (empty for a
     /// single solve).
     pub mesh_history: Vec<refine::MeshIteration>,
+    /// How a momentum limit was settled by the minimum-peak problem, when
+    /// the limited solve left it open ([`limit`]).
+    pub limit_check: Option<limit::LimitCheck>,
 }
 
 /// Solve `p` as `zpm solve` does: the first `solver.starts` starts on the
@@ -95,7 +99,7 @@ pub fn run_on(
         r
     };
     r.starts = records;
-    Ok(r)
+    limit::settle(&p, &first, r, &settings, verbose, threads)
 }
 
 /// The cores to run starts on.
@@ -156,6 +160,7 @@ pub fn run_from(
         time_s,
         starts: Vec::new(),
         mesh_history: Vec::new(),
+        limit_check: None,
     })
 }
 

@@ -49,7 +49,10 @@ fn solve_mesh(
 ) -> Result<Solve, SolverError> {
     let mut r = run_from(p, Some(mesh.clone()), start.sense, guess, settings)?;
     for _ in 0..MESH_RESTARTS {
-        let cut = matches!(r.status, SolveStatus::IterationLimit | SolveStatus::Stalled);
+        let cut = matches!(
+            r.status,
+            SolveStatus::IterationLimit | SolveStatus::Stalled | SolveStatus::LineSearchFailed
+        );
         let Some(again) = r.plan.solution.as_guess().filter(|_| cut) else {
             break;
         };

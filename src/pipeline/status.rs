@@ -16,6 +16,10 @@ pub enum SolveStatus {
     MeshBudget,
     /// A subproblem was proven infeasible: no path found (likely none exists).
     SubproblemInfeasible,
+    /// Without the momentum limit, the minimum-peak optimum (converged and
+    /// verified) needs more momentum than the limit: no path within it
+    /// was found, and the path reported is that optimum.
+    PeakAboveLimit,
     /// The SQP reached its iteration limit.
     IterationLimit,
     /// The SQP's KKT residual stopped falling (a stage with a next mesh).
@@ -62,6 +66,7 @@ impl SolveStatus {
             SolveStatus::NotVerified => "not-verified",
             SolveStatus::MeshBudget => "mesh-budget",
             SolveStatus::SubproblemInfeasible => "subproblem-infeasible",
+            SolveStatus::PeakAboveLimit => "peak-above-limit",
             SolveStatus::IterationLimit => "iteration-limit",
             SolveStatus::Stalled => "stalled",
             SolveStatus::LineSearchFailed => "line-search-failed",
@@ -79,12 +84,14 @@ impl SolveStatus {
         )
     }
 
-    /// Whether the solve ended the search: a verified optimum or proven
-    /// infeasibility.
+    /// Whether the solve ended the search: a verified optimum, an
+    /// infeasible subproblem, or a minimum peak above the limit.
     pub fn is_final(self) -> bool {
         matches!(
             self,
-            SolveStatus::Converged | SolveStatus::SubproblemInfeasible
+            SolveStatus::Converged
+                | SolveStatus::SubproblemInfeasible
+                | SolveStatus::PeakAboveLimit
         )
     }
 }

@@ -115,7 +115,11 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
     let bound = r.bound_nms();
     let h0_star = r.per_gyro_peak_nms();
     let ratio = h0_star / bound;
-    let verified = r.status == SolveStatus::Converged;
+    // A peak above the limit is the verified minimum-peak optimum.
+    let verified = matches!(
+        r.status,
+        SolveStatus::Converged | SolveStatus::PeakAboveLimit
+    );
     let verdict = Verdict::classify(ratio, verified);
     let confirmation = if verdict == Verdict::NotSufficient {
         let mut q = p.clone();
@@ -130,6 +134,10 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
             SolveStatus::SubproblemInfeasible => {
                 "no path at h0 = bound (subproblems infeasible)".into()
             }
+            SolveStatus::PeakAboveLimit => format!(
+                "no path at h0 = bound: without the limit the minimum peak is {:.2} N·m·s",
+                c.plan.optimised_peak_nms().unwrap_or(f64::NAN)
+            ),
             o => format!("no path found at h0 = bound ({o})"),
         })
     } else {

@@ -49,6 +49,7 @@ pub fn solver_json(r: &Solve) -> serde_json::Value {
         "presolve": PresolveStage::of(s),
         "mesh_history": r.mesh_history,
         "starts": r.starts,
+        "limit_check": r.limit_check,
         "timing_s": {
             "derivatives": s.timing.derivatives,
             "hessian": s.timing.hessian,
@@ -81,6 +82,12 @@ fn headline(r: &Solve) -> String {
         SolveStatus::NotVerified => {
             "converged, but propagation misses the target: NOT verified".to_string()
         }
+        SolveStatus::PeakAboveLimit => format!(
+            "no path within the momentum limit {:.3} N·m·s: the minimum-peak optimum without it \
+             (converged, verified; the path below) needs {:.3} N·m·s",
+            r.plan.zocp.momentum_limit_nms.unwrap_or(f64::NAN),
+            r.plan.optimised_peak_nms().unwrap_or(f64::NAN)
+        ),
         SolveStatus::SubproblemInfeasible => format!(
             "no path found: the linearised subproblems are infeasible and restoration cannot reduce the \
              violation below {:.2e} (the problem is likely infeasible)",
@@ -97,6 +104,7 @@ fn hardware(r: &Solve) -> Option<String> {
     let verdict = match r.status {
         SolveStatus::Converged => "a ZPM path exists (the path below)",
         SolveStatus::SubproblemInfeasible => "no path found (subproblem proven infeasible)",
+        SolveStatus::PeakAboveLimit => "no path: the minimum peak exceeds the limit",
         _ => "no path found (the solve did not converge; existence undecided)",
     };
     Some(format!(
@@ -205,7 +213,22 @@ fn solver_lines(r: &Solve) -> String {
     );
     t += &starts_lines(r);
     t += &history_lines(r);
+    t += &limit_line(r);
     t
+}
+
+/// How the momentum limit was settled, when the limited solve left it open.
+fn limit_line(r: &Solve) -> String {
+    let Some(c) = &r.limit_check else {
+        return String::new();
+    };
+    let found = c
+        .minimum_peak_nms
+        .map_or_else(|| "undecided".to_string(), |p| format!("p* = {p:.3} N·m·s"));
+    format!(
+        "  limit check         within {:.3} N·m·s the solve ended {}; minimum peak without the limit: {}, {} ({:?}), {:.3} s\n",
+        c.limit_nms, c.limited_status, c.minimum_peak_status, found, c.outcome, c.time_s
+    )
 }
 
 /// One line per start tried on the first mesh.

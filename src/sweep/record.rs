@@ -165,7 +165,11 @@ impl CaseRecord {
     /// A solved case.
     pub fn solved(case: &Case, r: &Solve) -> Self {
         let mut rec = Self::of_problem(case, &r.problem, r.status);
-        let verified = r.status == SolveStatus::Converged;
+        // A peak above the limit is the verified minimum-peak optimum.
+        let verified = matches!(
+            r.status,
+            SolveStatus::Converged | SolveStatus::PeakAboveLimit
+        );
         rec.verified = r.verification.passed;
         rec.peak_nms = finite(r.peak_dense_nms());
         rec.propagated_peak_nms = finite(r.verification.propagated_peak_momentum_nms);

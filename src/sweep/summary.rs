@@ -130,6 +130,9 @@ fn markdown(
 fn cause_of(r: &CaseRecord) -> String {
     match r.status.as_str() {
         "subproblem-infeasible" => "no path: a subproblem was proven infeasible".into(),
+        "peak-above-limit" => {
+            "no path: the minimum peak without the limit (verified) exceeds it".into()
+        }
         "not-verified" => {
             "converged, but propagation misses the target or the peak does not hold between the \
              nodes on every mesh"

@@ -157,11 +157,16 @@ struct Finisher<'a, P: Nlp> {
     solved_rho: f64,
     /// The last step's length (for the log).
     alpha: f64,
+    /// Whether a step after a shifted one starts from a third of that
+    /// shift rather than unshifted (see [`Finisher::factorise_and_solve`]).
+    keep_shift: bool,
 }
 
 /// Run the finish on `nlp` from `start` to the scaled KKT tolerance `tol`
 /// in at most `max_iterations` iterations, while `go_on()`; `Some` only
-/// when it converged.
+/// when it converged. A run that keeps its inertia shift and fails is
+/// repeated from `start` with IPOPT's rule (every step tried unshifted
+/// first): each rule converges cases the other does not.
 pub(crate) fn finish<P: Nlp>(
     nlp: &mut P,
     start: &WarmStart<'_>,
@@ -170,7 +175,36 @@ pub(crate) fn finish<P: Nlp>(
     verbose: bool,
     go_on: &dyn Fn() -> bool,
 ) -> Option<Finish> {
-    let mut f = Finisher::new(nlp, start)?;
+    let spent = match attempt(nlp, start, (tol, max_iterations), verbose, go_on, true) {
+        Ok(f) => return Some(f),
+        Err(spent) => spent,
+    };
+    if !go_on() {
+        return None;
+    }
+    if verbose {
+        eprintln!("  ip: again, every step tried unshifted first");
+    }
+    attempt(nlp, start, (tol, max_iterations), verbose, go_on, false)
+        .ok()
+        .map(|mut f| {
+            f.iterations += spent;
+            f
+        })
+}
+
+/// One run of the finish with the shift rule `keep_shift`: the converged
+/// finish, or the iterations spent.
+fn attempt<P: Nlp>(
+    nlp: &mut P,
+    start: &WarmStart<'_>,
+    (tol, max_iterations): (f64, usize),
+    verbose: bool,
+    go_on: &dyn Fn() -> bool,
+    keep_shift: bool,
+) -> Result<Finish, usize> {
+    let mut f = Finisher::new(nlp, start).ok_or(0_usize)?;
+    f.keep_shift = keep_shift;
     for iteration in 0..max_iterations {
         let grad_l = f.lagrangian_gradient();
         let residuals = f.residuals(&grad_l, 0.0);
@@ -187,10 +221,10 @@ pub(crate) fn finish<P: Nlp>(
             );
         }
         if residuals.max() <= tol {
-            return Some(f.converged(residuals, iteration));
+            return Ok(f.converged(residuals, iteration));
         }
         if !go_on() {
-            return None;
+            return Err(iteration);
         }
         f.lower_barrier(&grad_l, tol);
         let Some(dir) = f.direction(&grad_l) else {
@@ -199,16 +233,16 @@ pub(crate) fn finish<P: Nlp>(
                     "  ip: no direction (no shift up to {SHIFT_MAX:e} gave an accurate solve)"
                 );
             }
-            return None;
+            return Err(iteration);
         };
         if f.step(&dir).is_none() {
             if verbose {
                 eprintln!("  ip: line search failed");
             }
-            return None;
+            return Err(iteration);
         }
     }
-    None
+    Err(max_iterations)
 }
 
 impl<'a, P: Nlp> Finisher<'a, P> {
@@ -293,6 +327,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
             up,
             mu,
             shift: 0.0,
+            keep_shift: true,
             rho: 1.0,
             nu: 1.0,
             stored: vec![0.0; nnz],
@@ -463,10 +498,13 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         Some(dir)
     }
 
-    /// Factorise the condensed matrix with the kept `ρ` (then up to
-    /// [`RHO_TRIES`] hundredfold larger ones), then with shifts `δ` from a
-    /// third of the last one; solve for `rhs`. Keeps the accepted `ρ`
-    /// (when unshifted) and `δ`.
+    /// Factorise the condensed matrix unshifted with the kept `ρ` (then up
+    /// to [`RHO_TRIES`] hundredfold larger ones), then with growing shifts
+    /// `δ`; with `keep_shift`, after a shifted step, from a third of its shift instead (an
+    /// unshifted matrix that passes the inertia test only at a large `ρ`
+    /// gave steps cut to 1e-4 in flat valleys). Solve for `rhs`; keep the
+    /// accepted `ρ` (when unshifted) and `δ`. When no shift from the kept
+    /// one gives an accurate solve, the unshifted sequence is tried too.
     fn factorise_and_solve(
         &mut self,
         hess: &[f64],
@@ -474,10 +512,31 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         forms: &ItemForms,
         rhs: &[f64],
     ) -> Option<Vec<f64>> {
+        if self.keep_shift && self.shift > 0.0 {
+            // The last step needed a shift: start just below it.
+            let from = (self.shift * SHIFT_DECREASE).max(SHIFT_MIN);
+            if let Some(x) = self.shifted_solve(hess, sigma, forms, rhs, from) {
+                return Some(x);
+            }
+        }
+        self.shifted_solve(hess, sigma, forms, rhs, 0.0)
+    }
+
+    /// [`Self::factorise_and_solve`]'s sequence of shifts from `from`
+    /// (`0` for the unshifted start with its `ρ` tries).
+    fn shifted_solve(
+        &mut self,
+        hess: &[f64],
+        sigma: &[f64],
+        forms: &ItemForms,
+        rhs: &[f64],
+        from: f64,
+    ) -> Option<Vec<f64>> {
         let (n, m_eq) = (self.layout.n, self.layout.m_eq);
         let positions: Vec<usize> = (0..self.layout.pattern.nnz()).collect();
         let mut trip = Vec::with_capacity(self.layout.pattern.map.len());
-        let (mut delta, mut tries, mut rho, mut rho_tries) = (0.0, 0, self.rho, 0);
+        let (mut delta, mut rho, mut rho_tries) = (from, self.rho, 0);
+        let mut tries = usize::from(from > 0.0);
         while delta <= SHIFT_MAX {
             let diag: Vec<f64> = sigma.iter().map(|s| s + delta).collect();
             let a = Assembly {

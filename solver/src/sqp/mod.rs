@@ -69,8 +69,10 @@ pub fn solve<P: Nlp + Send>(
     }
     let mut sqp = Sqp::new(nlp, y0, settings);
     let (mut status, mut iterations) = sqp.run();
-    if matches!(status, Status::Stalled | Status::IterationLimit)
-        && let Some(limit) = settings.interior_finish
+    if matches!(
+        status,
+        Status::Stalled | Status::IterationLimit | Status::LineSearchFailed
+    ) && let Some(limit) = settings.interior_finish
         && let Some(f) = sqp.interior_finish(limit)
     {
         sqp.y = f.y;

@@ -1,0 +1,212 @@
+//! A momentum limit (`k_min · cmg.h0_Nms`, `constraints.momentum_max_Nms`)
+//! settled by the same problem without it: when the limited solve ends
+//! without a verified optimum, the minimum-peak problem without the limit
+//! is solved. Why: the minimum peak `p*` decides the limited problem. If
+//! `p* ≤ limit`, the limit is inactive at that optimum, so for the
+//! peak-momentum objective it is the limited problem's optimum too (the
+//! same KKT point with a zero multiplier on the limit), and for any other
+//! objective it is a feasible start. If `p* > limit`, no path of that
+//! basin fits the array, and `p*` says by how much. An SQP on a limited
+//! problem near the edge of feasibility has the limit and the peak cones
+//! active together (degenerate), or no feasible point at all, and stalls
+//! or reports an infeasible linearisation; the problem without the limit
+//! has neither defect.
+
+use serde::Serialize;
+use zpm_solver::{Mesh, Settings, SolverError};
+
+use crate::ocp;
+use crate::pipeline::{Solve, SolveStatus, refine, run_from, run_on};
+use crate::problem::{ObjectiveKind, Problem};
+
+/// Relative margin by which `p*` must exceed the limit to count as above
+/// it: the SQP's tolerance leaves this much noise.
+pub const ABOVE_LIMIT: f64 = 1e-6;
+
+/// What settling the limit did.
+#[derive(Debug, Clone, Serialize)]
+pub struct LimitCheck {
+    /// The momentum limit (N·m·s).
+    #[serde(rename = "limit_Nms")]
+    pub limit_nms: f64,
+    /// How the solve with the limit ended.
+    pub limited_status: SolveStatus,
+    /// How the minimum-peak solve without the limit ended.
+    pub minimum_peak_status: SolveStatus,
+    /// Its optimised peak `p*` (N·m·s), when it converged and verified.
+    #[serde(rename = "minimum_peak_Nms")]
+    pub minimum_peak_nms: Option<f64>,
+    /// What decided the answer.
+    pub outcome: LimitOutcome,
+    /// Wall time of the minimum-peak solve and any re-solve (s).
+    pub time_s: f64,
+}
+
+/// What the minimum-peak solve decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LimitOutcome {
+    /// `p* ≤ limit`: the minimum-peak optimum is the answer.
+    Inactive,
+    /// `p* ≤ limit`: the limited problem re-solved from it.
+    Resolved,
+    /// `p* > limit`: no path of that basin within the limit.
+    Above,
+    /// The minimum-peak solve did not decide (not converged, or `p*`
+    /// within [`ABOVE_LIMIT`] of the limit): the limited solve stands.
+    Undecided,
+}
+
+/// Whether `r` (a solve of `p`) leaves the limit to be settled: a limit
+/// is set, and the solve ended with neither a verified optimum nor a
+/// spent budget.
+fn unsettled(p: &Problem, r: &Solve, settings: &Settings) -> bool {
+    let cut = matches!(
+        r.status,
+        SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
+    );
+    ocp::momentum_limit_nms(p).is_some() && !cut && settings.budget_spent().is_none()
+}
+
+/// `p` without its momentum limit, with the peak-momentum objective.
+fn minimum_peak_problem(p: &Problem) -> Problem {
+    let mut free = p.clone();
+    free.cmg.h0_nms = None;
+    free.constraints.momentum_max_nms = None;
+    free.objective = ObjectiveKind::PeakMomentum;
+    free
+}
+
+/// Settle `r`, the solve of `p` from `first` (the first mesh), when it
+/// ended without a verified optimum under a momentum limit: the minimum
+/// peak decides it (see the module doc). Returns `r` unchanged otherwise.
+///
+/// # Errors
+/// A [`SolverError`] when the solver refuses a set-up.
+pub fn settle(
+    p: &Problem,
+    first: &Mesh,
+    r: Solve,
+    settings: &Settings,
+    verbose: bool,
+    threads: usize,
+) -> Result<Solve, SolverError> {
+    let Some(limit) = ocp::momentum_limit_nms(p).filter(|_| unsettled(p, &r, settings)) else {
+        return Ok(r);
+    };
+    if verbose {
+        eprintln!(
+            "limit: the solve within |h| ≤ {limit:.3} N·m·s ended {}; solving the minimum peak without it",
+            r.status
+        );
+    }
+    let m = run_on(
+        minimum_peak_problem(p),
+        Some(first.clone()),
+        verbose,
+        threads,
+    )?;
+    let p_star = m
+        .plan
+        .optimised_peak_nms()
+        .filter(|_| m.status == SolveStatus::Converged);
+    let mut check = LimitCheck {
+        limit_nms: limit,
+        limited_status: r.status,
+        minimum_peak_status: m.status,
+        minimum_peak_nms: p_star,
+        outcome: LimitOutcome::Undecided,
+        time_s: m.time_s,
+    };
+    let decided = decide(p_star, limit, p.objective == ObjectiveKind::PeakMomentum);
+    let (mut out, status) = match decided {
+        LimitOutcome::Above => (m, SolveStatus::PeakAboveLimit),
+        LimitOutcome::Inactive => (m, SolveStatus::Converged),
+        LimitOutcome::Resolved => {
+            let s = resolve_from(p, &m, settings)?;
+            check.time_s += s.time_s;
+            if s.status == SolveStatus::Converged {
+                (s, SolveStatus::Converged)
+            } else {
+                let st = r.status;
+                (r, st)
+            }
+        }
+        LimitOutcome::Undecided => {
+            let st = r.status;
+            (r, st)
+        }
+    };
+    check.outcome = match decided {
+        LimitOutcome::Resolved if status != SolveStatus::Converged => LimitOutcome::Undecided,
+        d => d,
+    };
+    out.time_s += check.time_s;
+    if check.outcome != LimitOutcome::Undecided {
+        // The answer is read as the limited problem's.
+        out.problem = p.clone();
+        out.plan.zocp.momentum_limit_nms = Some(limit);
+    }
+    out.status = status;
+    out.limit_check = Some(check);
+    Ok(out)
+}
+
+/// What a minimum peak `p_star` (N·m·s; `None` when its solve did not
+/// converge and verify) decides for a `limit` (N·m·s): above it, inactive
+/// (for the peak-momentum objective), a re-solve from it (for another
+/// objective, shown as `Resolved`), or nothing.
+pub fn decide(p_star: Option<f64>, limit: f64, peak_objective: bool) -> LimitOutcome {
+    match p_star {
+        Some(ps) if ps > limit * (1.0 + ABOVE_LIMIT) => LimitOutcome::Above,
+        Some(ps) if ps <= limit && peak_objective => LimitOutcome::Inactive,
+        Some(ps) if ps <= limit => LimitOutcome::Resolved,
+        _ => LimitOutcome::Undecided,
+    }
+}
+
+/// The limited problem `p` solved from the minimum-peak solve `m` (a
+/// feasible start) on `m`'s final mesh, then refined.
+fn resolve_from(p: &Problem, m: &Solve, settings: &Settings) -> Result<Solve, SolverError> {
+    let start = m.starts.iter().find(|s| s.chosen).map_or(
+        ocp::Start {
+            guess: ocp::GuessKind::SmoothEigenAxis,
+            sense: ocp::Sense::Direct,
+        },
+        |s| s.start,
+    );
+    let guess = m
+        .plan
+        .solution
+        .as_guess()
+        .unwrap_or_else(|| ocp::guess(p, &ocp::Units::of(p), start.guess, start.sense));
+    let mesh = m.plan.zocp.mesh.clone();
+    let first = run_from(p, Some(mesh), start.sense, guess, settings)?;
+    if p.refine {
+        refine::refine(p, first, start, settings)
+    } else {
+        Ok(first)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_minimum_peak_decides_the_limit() {
+        let limit = 1000.0;
+        assert_eq!(decide(Some(1000.01), limit, true), LimitOutcome::Above);
+        assert_eq!(decide(Some(1500.0), limit, false), LimitOutcome::Above);
+        assert_eq!(decide(Some(999.0), limit, true), LimitOutcome::Inactive);
+        assert_eq!(decide(Some(1000.0), limit, true), LimitOutcome::Inactive);
+        assert_eq!(decide(Some(999.0), limit, false), LimitOutcome::Resolved);
+        // Within the SQP's noise of the limit, or no verified optimum: the
+        // limited solve stands.
+        assert_eq!(
+            decide(Some(1000.0005), limit, true),
+            LimitOutcome::Undecided
+        );
+        assert_eq!(decide(None, limit, true), LimitOutcome::Undecided);
+    }
+}
