@@ -283,11 +283,7 @@ fn report(seed: u64, outcomes: &BTreeMap<usize, Outcome>) -> String {
         pct(definite, n),
     );
     s += "| case | problem | status | path verified | last-mesh SQP iterations | stationarity | peak at t/T | starts' objective spread |\n|---:|---|---|---|---:|---:|---:|---:|\n";
-    let definite = |o: &Outcome| {
-        is(o, SolveStatus::Converged)
-            || is(o, SolveStatus::SubproblemInfeasible)
-            || is(o, SolveStatus::PeakAboveLimit)
-    };
+    let definite = |o: &Outcome| matches!(o.status, Ok((st, _)) if st.is_final());
     for (k, o) in outcomes {
         if !definite(o) {
             let (st, v) = match &o.status {

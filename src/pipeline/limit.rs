@@ -57,15 +57,14 @@ pub enum LimitOutcome {
     Undecided,
 }
 
-/// Whether `r` (a solve of `p`) leaves the limit to be settled: a limit
-/// is set, and the solve ended with neither a verified optimum nor a
-/// spent budget.
-fn unsettled(p: &Problem, r: &Solve, settings: &Settings) -> bool {
+/// Whether `r` leaves a limit to be settled: it ended with neither a
+/// verified optimum nor a spent budget.
+fn unsettled(r: &Solve, settings: &Settings) -> bool {
     let cut = matches!(
         r.status,
         SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
     );
-    ocp::momentum_limit_nms(p).is_some() && !cut && settings.budget_spent().is_none()
+    !cut && settings.budget_spent().is_none()
 }
 
 /// `p` without its momentum limit, with the peak-momentum objective.
@@ -91,7 +90,7 @@ pub fn settle(
     verbose: bool,
     threads: usize,
 ) -> Result<Solve, SolverError> {
-    let Some(limit) = ocp::momentum_limit_nms(p).filter(|_| unsettled(p, &r, settings)) else {
+    let Some(limit) = ocp::momentum_limit_nms(p).filter(|_| unsettled(&r, settings)) else {
         return Ok(r);
     };
     if verbose {

@@ -84,6 +84,12 @@ impl SolveStatus {
         )
     }
 
+    /// Whether the path is a verified optimum: of the problem, or (for a
+    /// peak above the limit) of its minimum peak without the limit.
+    pub fn optimum_verified(self) -> bool {
+        matches!(self, SolveStatus::Converged | SolveStatus::PeakAboveLimit)
+    }
+
     /// Whether the solve ended the search: a verified optimum, an
     /// infeasible subproblem, or a minimum peak above the limit.
     pub fn is_final(self) -> bool {

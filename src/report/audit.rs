@@ -115,11 +115,7 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
     let bound = r.bound_nms();
     let h0_star = r.per_gyro_peak_nms();
     let ratio = h0_star / bound;
-    // A peak above the limit is the verified minimum-peak optimum.
-    let verified = matches!(
-        r.status,
-        SolveStatus::Converged | SolveStatus::PeakAboveLimit
-    );
+    let verified = r.status.optimum_verified();
     let verdict = Verdict::classify(ratio, verified);
     let confirmation = if verdict == Verdict::NotSufficient {
         let mut q = p.clone();

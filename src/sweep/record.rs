@@ -165,11 +165,7 @@ impl CaseRecord {
     /// A solved case.
     pub fn solved(case: &Case, r: &Solve) -> Self {
         let mut rec = Self::of_problem(case, &r.problem, r.status);
-        // A peak above the limit is the verified minimum-peak optimum.
-        let verified = matches!(
-            r.status,
-            SolveStatus::Converged | SolveStatus::PeakAboveLimit
-        );
+        let verified = r.status.optimum_verified();
         rec.verified = r.verification.passed;
         rec.peak_nms = finite(r.peak_dense_nms());
         rec.propagated_peak_nms = finite(r.verification.propagated_peak_momentum_nms);

@@ -500,11 +500,12 @@ impl<'a, P: Nlp> Finisher<'a, P> {
 
     /// Factorise the condensed matrix unshifted with the kept `ρ` (then up
     /// to [`RHO_TRIES`] hundredfold larger ones), then with growing shifts
-    /// `δ`; with `keep_shift`, after a shifted step, from a third of its shift instead (an
-    /// unshifted matrix that passes the inertia test only at a large `ρ`
-    /// gave steps cut to 1e-4 in flat valleys). Solve for `rhs`; keep the
-    /// accepted `ρ` (when unshifted) and `δ`. When no shift from the kept
-    /// one gives an accurate solve, the unshifted sequence is tried too.
+    /// `δ`; solve for `rhs`, keeping the accepted `ρ` (when unshifted) and
+    /// `δ`. With `keep_shift`, after a shifted step, the shifts start at a
+    /// third of its shift, and only when none gives an accurate solve is
+    /// the unshifted matrix tried (an unshifted matrix that passes the
+    /// inertia test only at a large `ρ` gave steps cut to 1e-4 in flat
+    /// valleys).
     fn factorise_and_solve(
         &mut self,
         hess: &[f64],
@@ -515,15 +516,18 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         if self.keep_shift && self.shift > 0.0 {
             // The last step needed a shift: start just below it.
             let from = (self.shift * SHIFT_DECREASE).max(SHIFT_MIN);
-            if let Some(x) = self.shifted_solve(hess, sigma, forms, rhs, from) {
+            if let Some(x) = self.shifted_solve(hess, sigma, forms, rhs, from, true) {
                 return Some(x);
             }
+            // Those shifts failed: the same ones would again.
+            return self.shifted_solve(hess, sigma, forms, rhs, 0.0, false);
         }
-        self.shifted_solve(hess, sigma, forms, rhs, 0.0)
+        self.shifted_solve(hess, sigma, forms, rhs, 0.0, true)
     }
 
-    /// [`Self::factorise_and_solve`]'s sequence of shifts from `from`
-    /// (`0` for the unshifted start with its `ρ` tries).
+    /// [`Self::factorise_and_solve`]'s sequence from `from` (`0` for the
+    /// unshifted start with its `ρ` tries), going on to shifted matrices
+    /// only when `shifts`.
     fn shifted_solve(
         &mut self,
         hess: &[f64],
@@ -531,6 +535,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         forms: &ItemForms,
         rhs: &[f64],
         from: f64,
+        shifts: bool,
     ) -> Option<Vec<f64>> {
         let (n, m_eq) = (self.layout.n, self.layout.m_eq);
         let positions: Vec<usize> = (0..self.layout.pattern.nnz()).collect();
@@ -579,6 +584,9 @@ impl<'a, P: Nlp> Finisher<'a, P> {
                 rho *= RHO_INCREASE;
                 rho_tries += 1;
                 continue;
+            }
+            if !shifts {
+                return None;
             }
             rho = self.rho;
             delta = match (tries, self.shift > 0.0) {
