@@ -73,6 +73,27 @@ pub fn run_on(
     verbose: bool,
     threads: usize,
 ) -> Result<Solve, SolverError> {
+    run_settling(p, mesh, verbose, threads, true)
+}
+
+/// [`run`] without settling a momentum limit by the minimum-peak problem
+/// ([`limit`]): for a caller that already has that problem's answer (the
+/// audit's own optimum).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_unsettled(p: Problem) -> Result<Solve, SolverError> {
+    run_settling(p, None, false, parallelism(), false)
+}
+
+/// [`run_on`], the limit settled when `settle` says so.
+fn run_settling(
+    p: Problem,
+    mesh: Option<Mesh>,
+    verbose: bool,
+    threads: usize,
+    settle: bool,
+) -> Result<Solve, SolverError> {
     let mut settings = ocp::settings(&p, verbose);
     settings.deadline =
         Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(p.time_limit_s));
@@ -99,6 +120,9 @@ pub fn run_on(
         r
     };
     r.starts = records;
+    if !settle {
+        return Ok(r);
+    }
     limit::settle(&p, &first, r, &settings, verbose, threads)
 }
 

@@ -461,8 +461,9 @@ pub struct SolverSpec {
     /// cone in every subproblem.
     #[serde(default = "default_true")]
     pub cone_screening: bool,
-    /// Hand an SQP run that stalls or reaches its iteration limit to the
-    /// interior-point finish (`zpm_solver::Settings::interior_finish`);
+    /// Hand an SQP run that converges linearly near a solution, stalls or
+    /// reaches its iteration limit to the interior-point finish
+    /// (`zpm_solver::Settings::interior_finish`);
     /// default true: it converges most runs whose SQP the missing
     /// constraint curvature leaves linear. `false` ends them stalled.
     #[serde(default = "default_true")]

@@ -15,8 +15,9 @@
 use serde::{Deserialize, Serialize};
 use zpm_solver::SolverError;
 
-use crate::pipeline::{self, Solve, SolveStatus};
-use crate::problem::Problem;
+use crate::ocp;
+use crate::pipeline::{self, Solve, SolveStatus, limit};
+use crate::problem::{ObjectiveKind, Problem};
 
 /// Relative band within which a bound counts as tight.
 pub const TIGHT_BAND: f64 = 0.005;
@@ -106,6 +107,55 @@ pub fn verified_solve(p: &Problem) -> Result<Solve, SolverError> {
     pipeline::run(p.clone(), None, false)
 }
 
+/// What the solve of a problem at `h0 = bound` reached.
+struct Confirmation {
+    status: SolveStatus,
+    /// Its dense peak (N·m·s).
+    peak_dense_nms: f64,
+    /// The minimum peak without the limit that settled it (N·m·s).
+    minimum_peak_nms: Option<f64>,
+}
+
+/// Solve `p` at `h0 = bound` (N·m·s) as a user would: from the problem's
+/// own mesh, adapting it, the limit settled by the minimum peak. Where `p`
+/// is that minimum-peak problem (the peak objective, no limit of its own)
+/// its optimum `r` settles the limit as `zpm solve` would, so that solve
+/// is not repeated.
+fn confirm(p: &Problem, r: &Solve, bound: f64) -> Result<Confirmation, SolverError> {
+    let mut q = p.clone();
+    q.cmg.h0_nms = Some(bound);
+    let own_minimum = p.objective == ObjectiveKind::PeakMomentum
+        && ocp::momentum_limit_nms(p).is_none()
+        && r.status == SolveStatus::Converged;
+    let of = |c: Solve| Confirmation {
+        status: c.status,
+        peak_dense_nms: c.peak_dense_nms(),
+        minimum_peak_nms: c.limit_check.as_ref().and_then(|l| l.minimum_peak_nms),
+    };
+    if !own_minimum {
+        return pipeline::run(q, None, false).map(of);
+    }
+    let c = pipeline::run_unsettled(q.clone())?;
+    let limit = ocp::momentum_limit_nms(&q).unwrap_or(f64::INFINITY);
+    let p_star = r.plan.optimised_peak_nms();
+    // As `limit::settle`: only a solve without a verified optimum, not cut
+    // short by the budget, is settled.
+    if matches!(
+        c.status,
+        SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
+    ) {
+        return Ok(of(c));
+    }
+    if limit::decide(p_star, limit, true) == limit::LimitOutcome::Above {
+        return Ok(Confirmation {
+            status: SolveStatus::PeakAboveLimit,
+            peak_dense_nms: c.peak_dense_nms(),
+            minimum_peak_nms: p_star,
+        });
+    }
+    pipeline::run(q, None, false).map(of)
+}
+
 /// Audit one problem.
 ///
 /// # Errors
@@ -118,21 +168,18 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
     let verified = r.status.optimum_verified();
     let verdict = Verdict::classify(ratio, verified);
     let confirmation = if verdict == Verdict::NotSufficient {
-        let mut q = p.clone();
-        q.cmg.h0_nms = Some(bound);
-        // As a user would run it: from the problem's own mesh, adapting it.
-        let c = pipeline::run(q, None, false)?;
+        let c = confirm(p, &r, bound)?;
         Some(match c.status {
             SolveStatus::Converged => format!(
                 "a path was found at h0 = bound (peak {:.2} N·m·s): the verdict is contradicted",
-                c.peak_dense_nms()
+                c.peak_dense_nms
             ),
             SolveStatus::SubproblemInfeasible => {
                 "no path at h0 = bound (subproblems infeasible)".into()
             }
             SolveStatus::PeakAboveLimit => format!(
                 "no path at h0 = bound: without the limit the minimum peak is {:.2} N·m·s",
-                c.plan.optimised_peak_nms().unwrap_or(f64::NAN)
+                c.minimum_peak_nms.unwrap_or(f64::NAN)
             ),
             o => format!("no path found at h0 = bound ({o})"),
         })

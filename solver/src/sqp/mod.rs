@@ -68,21 +68,44 @@ pub fn solve<P: Nlp + Send>(
         )));
     }
     let mut sqp = Sqp::new(nlp, y0, settings);
-    let (mut status, mut iterations) = sqp.run();
+    let (mut status, mut iterations) = sqp.run(1);
+    if sqp.handover == Handover::Due {
+        sqp.handover = Handover::Tried;
+        let limit = settings
+            .interior_finish
+            .map(|l| l.min(HANDOVER_INTERIOR_ITERATIONS));
+        if let Some(more) = sqp.adopt_interior_finish(limit) {
+            return sqp.finish(Status::Converged, iterations + more);
+        }
+        // The finish did not converge: the SQP goes on from its point.
+        (status, iterations) = sqp.run(iterations + 1);
+    }
     if matches!(
         status,
         Status::Stalled | Status::IterationLimit | Status::LineSearchFailed
-    ) && let Some(limit) = settings.interior_finish
-        && let Some(f) = sqp.interior_finish(limit)
+    ) && let Some(more) = sqp.adopt_interior_finish(settings.interior_finish)
     {
-        sqp.y = f.y;
-        sqp.lambda = f.lambda;
-        sqp.run.residuals = f.residuals;
-        sqp.reevaluate();
-        iterations += f.iterations;
-        status = Status::Converged;
+        return sqp.finish(Status::Converged, iterations + more);
     }
     sqp.finish(status, iterations)
+}
+
+/// Interior-point iterations of the hand-over, at most: from near a
+/// solution the finish converged the shipped problems' runs in 14–79; one
+/// that has not by then is cheaper left to the SQP (its stall test and the
+/// full finish at its end remain).
+const HANDOVER_INTERIOR_ITERATIONS: usize = 100;
+
+/// Whether the run hands itself to the interior-point finish when it
+/// converges linearly near a solution ([`termination::converging_linearly`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Handover {
+    /// Watching for linear convergence.
+    Watching,
+    /// The main loop stopped for the hand-over.
+    Due,
+    /// Tried once (or no finish is set): not again.
+    Tried,
 }
 
 /// What an iteration's step leaves for the loop.
@@ -141,18 +164,26 @@ pub(crate) struct Sqp<'a, P: Nlp> {
     pub(crate) lambda: Vec<f64>,
     pub(crate) st: State,
     pub(crate) run: Run,
+    /// The hand-over to the interior-point finish.
+    pub(crate) handover: Handover,
 }
 
 impl<P: Nlp + Send> Sqp<'_, P> {
     /// The main loop: the stop tests, then one iteration, until a step
     /// stops it or the iteration limit is reached.
-    fn run(&mut self) -> (Status, usize) {
+    fn run(&mut self, first: usize) -> (Status, usize) {
         if !self.ev.is_finite() {
             return (Status::NumericalError, 0);
         }
-        for iter in 1..=self.settings.max_iterations {
+        for iter in first..=self.settings.max_iterations {
             if let Some(status) = self.stop_requested() {
                 return (status, iter - 1);
+            }
+            if self.handover == Handover::Watching
+                && termination::converging_linearly(&self.run.log, self.settings.tolerance)
+            {
+                self.handover = Handover::Due;
+                return (Status::Stalled, iter - 1);
             }
             match self.iteration(iter) {
                 Flow::Next => {}
@@ -289,6 +320,18 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         );
         self.run.timing.interior += clock.elapsed().as_secs_f64();
         found
+    }
+
+    /// The interior-point finish from the current point in at most `limit`
+    /// iterations, adopted when it converges: its iterations, or `None`
+    /// (the point unchanged) when the finish is off or did not converge.
+    fn adopt_interior_finish(&mut self, limit: Option<usize>) -> Option<usize> {
+        let f = self.interior_finish(limit?)?;
+        self.y = f.y;
+        self.lambda = f.lambda;
+        self.run.residuals = f.residuals;
+        self.reevaluate();
+        Some(f.iterations)
     }
 
     /// The result, or the backend's set-up error behind a numerical error.

@@ -62,10 +62,10 @@ pub struct Settings {
     /// failed step the next iteration is conic too. `None`: conic
     /// subproblems only.
     pub newton_kkt: Option<f64>,
-    /// Hand a run that stalls or reaches the iteration limit to the
-    /// interior-point finish ([`crate::interior`]), which converges where
-    /// the subproblem's missing curvature leaves the SQP linear; its
-    /// iterations, at most.
+    /// Hand a run that converges linearly near a solution (once), stalls
+    /// or reaches the iteration limit to the interior-point finish
+    /// ([`crate::interior`]), which converges where the subproblem's
+    /// missing curvature leaves the SQP linear; its iterations, at most.
     pub interior_finish: Option<usize>,
     /// Leave out of the subproblems the cones with a constant bound
     /// (`‖v‖ ≤ t`, `t` a constant) that sit well inside it at the initial

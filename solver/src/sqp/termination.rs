@@ -86,6 +86,39 @@ pub(crate) fn stalled(log: &[IterationLog], window: usize) -> bool {
     then.is_finite() && best > 0.5 * then
 }
 
+/// Iterations whose KKT residuals measure the convergence rate for the
+/// hand-over to the interior-point finish.
+pub(crate) const HANDOVER_WINDOW: usize = 3;
+/// Hand over when, at the measured rate, more than this many iterations
+/// are left to the tolerance: a superlinear run is left alone.
+pub(crate) const HANDOVER_ITERATIONS: f64 = 5.0;
+/// Hand over only from points this feasible (scaled): from farther out the
+/// interior-point method has no filter to keep it near the SQP's basin.
+pub(crate) const HANDOVER_FEASIBILITY: f64 = 1e-4;
+
+/// Whether the run converges linearly near a solution: the last
+/// [`HANDOVER_WINDOW`] iterations took full steps from points within
+/// [`HANDOVER_FEASIBILITY`], and at their KKT residuals' rate of decrease
+/// more than [`HANDOVER_ITERATIONS`] are left to `tolerance`. Such a run
+/// lacks the constraint curvature its subproblems leave out, which the
+/// interior-point finish has.
+pub(crate) fn converging_linearly(log: &[IterationLog], tolerance: f64) -> bool {
+    let Some(i0) = log.len().checked_sub(HANDOVER_WINDOW + 1) else {
+        return false;
+    };
+    let then = log[i0].kkt;
+    let tail = &log[i0 + 1..];
+    let near = tail.iter().all(|e| {
+        e.kkt.is_finite() && e.step_length >= 0.99 && e.constraint_violation <= HANDOVER_FEASIBILITY
+    });
+    let now = log[log.len() - 1].kkt;
+    if !(near && then.is_finite() && now > tolerance) {
+        return false;
+    }
+    let rate = (now / then).powf(1.0 / HANDOVER_WINDOW as f64);
+    rate >= 1.0 || (tolerance / now).ln() / rate.ln() > HANDOVER_ITERATIONS
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,5 +153,29 @@ mod tests {
         assert!(stalled(&log(&[1.0, f64::NAN, f64::NAN, 0.6]), 3));
         // Judged on the last window only.
         assert!(stalled(&log(&[10.0, 1.0, 0.9, 0.8, 0.7]), 3));
+    }
+
+    #[test]
+    fn a_run_converging_linearly_near_a_solution_is_handed_over() {
+        let tol = 1e-8;
+        // Too short to judge.
+        assert!(!converging_linearly(&log(&[1e-5, 0.9e-5, 0.8e-5]), tol));
+        // Rate 0.9 per iteration from 1e-5: about 65 iterations left.
+        assert!(converging_linearly(
+            &log(&[1e-5, 0.9e-5, 0.81e-5, 0.729e-5]),
+            tol
+        ));
+        // Rate 0.1 per iteration: three left, superlinear enough.
+        assert!(!converging_linearly(&log(&[1e-4, 1e-5, 1e-6, 1e-7]), tol));
+        // Already converged.
+        assert!(!converging_linearly(&log(&[1e-8, 1e-8, 1e-8, 1e-9]), tol));
+        // A cut step in the window: still globalising.
+        let mut cut = log(&[1e-5, 0.9e-5, 0.81e-5, 0.729e-5]);
+        cut[2].step_length = 0.5;
+        assert!(!converging_linearly(&cut, tol));
+        // Far from feasible.
+        let mut far = log(&[1e-5, 0.9e-5, 0.81e-5, 0.729e-5]);
+        far[3].constraint_violation = 1e-2;
+        assert!(!converging_linearly(&far, tol));
     }
 }

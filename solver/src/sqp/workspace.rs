@@ -7,6 +7,7 @@ use crate::multipliers::EqualityFit;
 use crate::newton::NewtonSolver;
 use crate::nlp::Nlp;
 use crate::qp::QpBackend;
+use crate::sqp::Handover;
 use crate::sqp::exact_gate::ExactGate;
 use crate::sqp::log::{Run, print_header};
 use crate::sqp::merit::Merit;
@@ -178,6 +179,11 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 held_cones: Vec::new(),
             },
             run,
+            handover: if settings.interior_finish.is_some() {
+                Handover::Watching
+            } else {
+                Handover::Tried
+            },
         }
     }
 }
