@@ -109,6 +109,7 @@ pub fn verified_solve(p: &Problem) -> Result<Solve, SolverError> {
 
 /// What the solve of a problem at `h0 = bound` reached.
 struct Confirmation {
+    /// Its status, the limit settled by the minimum peak.
     status: SolveStatus,
     /// Its dense peak (N·m·s).
     peak_dense_nms: f64,
@@ -117,43 +118,57 @@ struct Confirmation {
 }
 
 /// Solve `p` at `h0 = bound` (N·m·s) as a user would: from the problem's
-/// own mesh, adapting it, the limit settled by the minimum peak. Where `p`
-/// is that minimum-peak problem (the peak objective, no limit of its own)
-/// its optimum `r` settles the limit as `zpm solve` would, so that solve
-/// is not repeated.
+/// own mesh, adapting it, the limit settled by the minimum peak
+/// ([`limit::settle`]). Where `p` is that minimum-peak problem (the peak
+/// objective, no limit of its own) its optimum `r` is that minimum peak,
+/// so it settles the limit without being solved again.
 fn confirm(p: &Problem, r: &Solve, bound: f64) -> Result<Confirmation, SolverError> {
     let mut q = p.clone();
     q.cmg.h0_nms = Some(bound);
-    let own_minimum = p.objective == ObjectiveKind::PeakMomentum
-        && ocp::momentum_limit_nms(p).is_none()
-        && r.status == SolveStatus::Converged;
-    let of = |c: Solve| Confirmation {
+    let of = |c: &Solve| Confirmation {
         status: c.status,
         peak_dense_nms: c.peak_dense_nms(),
         minimum_peak_nms: c.limit_check.as_ref().and_then(|l| l.minimum_peak_nms),
     };
+    let own_minimum = p.objective == ObjectiveKind::PeakMomentum
+        && ocp::momentum_limit_nms(p).is_none()
+        && r.status == SolveStatus::Converged;
     if !own_minimum {
-        return pipeline::run(q, None, false).map(of);
+        return pipeline::run(q, None, false).map(|c| of(&c));
     }
+    let started = std::time::Instant::now();
     let c = pipeline::run_unsettled(q.clone())?;
+    // As `limit::settle`: a verified optimum, or a run cut short by the
+    // budget or an interrupt, stands as it is.
+    let budget_spent = pipeline::interrupt::handle().is_raised()
+        || started.elapsed().as_secs_f64() >= q.time_limit_s;
+    if budget_spent
+        || matches!(
+            c.status,
+            SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
+        )
+    {
+        return Ok(of(&c));
+    }
     let limit = ocp::momentum_limit_nms(&q).unwrap_or(f64::INFINITY);
     let p_star = r.plan.optimised_peak_nms();
-    // As `limit::settle`: only a solve without a verified optimum, not cut
-    // short by the budget, is settled.
-    if matches!(
-        c.status,
-        SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
-    ) {
-        return Ok(of(c));
-    }
-    if limit::decide(p_star, limit, true) == limit::LimitOutcome::Above {
-        return Ok(Confirmation {
+    Ok(match limit::decide(p_star, limit, true) {
+        // The minimum-peak path is the answer, as `settle` returns it.
+        limit::LimitOutcome::Above => Confirmation {
             status: SolveStatus::PeakAboveLimit,
-            peak_dense_nms: c.peak_dense_nms(),
             minimum_peak_nms: p_star,
-        });
-    }
-    pipeline::run(q, None, false).map(of)
+            ..of(r)
+        },
+        limit::LimitOutcome::Inactive | limit::LimitOutcome::Resolved => Confirmation {
+            status: SolveStatus::Converged,
+            minimum_peak_nms: p_star,
+            ..of(r)
+        },
+        limit::LimitOutcome::Undecided => Confirmation {
+            minimum_peak_nms: None,
+            ..of(&c)
+        },
+    })
 }
 
 /// Audit one problem.

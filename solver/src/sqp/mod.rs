@@ -90,10 +90,10 @@ pub fn solve<P: Nlp + Send>(
     sqp.finish(status, iterations)
 }
 
-/// Interior-point iterations of the hand-over, at most: from near a
-/// solution the finish converged the shipped problems' runs in 14–79; one
-/// that has not by then is cheaper left to the SQP (its stall test and the
-/// full finish at its end remain).
+/// Interior-point iterations of the hand-over, at most (per attempt: the
+/// finish may try both of its shift rules): from near a solution it
+/// converges well within this, and one that has not is cheaper left to
+/// the SQP (its stall test and the full finish at its end remain).
 const HANDOVER_INTERIOR_ITERATIONS: usize = 100;
 
 /// Whether the run hands itself to the interior-point finish when it
@@ -173,7 +173,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     /// stops it or the iteration limit is reached.
     fn run(&mut self, first: usize) -> (Status, usize) {
         if !self.ev.is_finite() {
-            return (Status::NumericalError, 0);
+            return (Status::NumericalError, first - 1);
         }
         for iter in first..=self.settings.max_iterations {
             if let Some(status) = self.stop_requested() {

@@ -87,7 +87,8 @@ pub(crate) fn stalled(log: &[IterationLog], window: usize) -> bool {
 }
 
 /// Iterations whose KKT residuals measure the convergence rate for the
-/// hand-over to the interior-point finish.
+/// hand-over to the interior-point finish: enough to tell a linear rate
+/// from one iteration's noise, few enough to act on it early.
 pub(crate) const HANDOVER_WINDOW: usize = 3;
 /// Hand over when, at the measured rate, more than this many iterations
 /// are left to the tolerance: a superlinear run is left alone.
@@ -112,7 +113,7 @@ pub(crate) fn converging_linearly(log: &[IterationLog], tolerance: f64) -> bool 
         e.kkt.is_finite() && e.step_length >= 0.99 && e.constraint_violation <= HANDOVER_FEASIBILITY
     });
     let now = log[log.len() - 1].kkt;
-    if !(near && then.is_finite() && now > tolerance) {
+    if !(near && then.is_finite() && then > 0.0 && now > tolerance) {
         return false;
     }
     let rate = (now / then).powf(1.0 / HANDOVER_WINDOW as f64);
@@ -160,13 +161,20 @@ mod tests {
         let tol = 1e-8;
         // Too short to judge.
         assert!(!converging_linearly(&log(&[1e-5, 0.9e-5, 0.8e-5]), tol));
-        // Rate 0.9 per iteration from 1e-5: about 65 iterations left.
+        // Rate 0.9 per iteration, now 7.3e-6: about 63 iterations left.
         assert!(converging_linearly(
             &log(&[1e-5, 0.9e-5, 0.81e-5, 0.729e-5]),
             tol
         ));
-        // Rate 0.1 per iteration: three left, superlinear enough.
+        // No decrease at all near a solution.
+        assert!(converging_linearly(&log(&[1e-5, 1e-5, 1.1e-5, 1e-5]), tol));
+        // Rate 0.1 per iteration: one left, superlinear enough.
         assert!(!converging_linearly(&log(&[1e-4, 1e-5, 1e-6, 1e-7]), tol));
+        // A restoration step (no KKT residual) in the window.
+        assert!(!converging_linearly(
+            &log(&[1e-5, 0.9e-5, f64::NAN, 0.729e-5]),
+            tol
+        ));
         // Already converged.
         assert!(!converging_linearly(&log(&[1e-8, 1e-8, 1e-8, 1e-9]), tol));
         // A cut step in the window: still globalising.
