@@ -27,6 +27,7 @@ pub const NE: usize = 19;
 pub type ZpmProblem = Ocp<AutoDiff<ZpmFunctions, NZ, NE>>;
 
 /// The transcription-ready problem and what is needed to read its solution.
+#[derive(Clone)]
 pub struct ZpmOcp {
     /// The optimal control problem (nondimensional).
     pub ocp: ZpmProblem,

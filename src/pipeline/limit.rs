@@ -38,7 +38,8 @@ pub struct LimitCheck {
     pub minimum_peak_nms: Option<f64>,
     /// What decided the answer.
     pub outcome: LimitOutcome,
-    /// Wall time of the minimum-peak solve and any re-solve (s).
+    /// Wall time of the minimum-peak solve (none when the caller had its
+    /// answer) and any re-solve (s).
     pub time_s: f64,
 }
 
@@ -79,6 +80,8 @@ fn minimum_peak_problem(p: &Problem) -> Problem {
 /// Settle `r`, the solve of `p` from `first` (the first mesh), when it
 /// ended without a verified optimum under a momentum limit: the minimum
 /// peak decides it (see the module doc). Returns `r` unchanged otherwise.
+/// `known`: the minimum-peak problem's answer when the caller has it (the
+/// audit's own optimum), used instead of solving it again.
 ///
 /// # Errors
 /// A [`SolverError`] when the solver refuses a set-up.
@@ -89,6 +92,7 @@ pub fn settle(
     settings: &Settings,
     verbose: bool,
     threads: usize,
+    known: Option<Solve>,
 ) -> Result<Solve, SolverError> {
     let Some(limit) = ocp::momentum_limit_nms(p).filter(|_| unsettled(&r, settings)) else {
         return Ok(r);
@@ -99,12 +103,19 @@ pub fn settle(
             r.status
         );
     }
-    let m = run_on(
-        minimum_peak_problem(p),
-        Some(first.clone()),
-        verbose,
-        threads,
-    )?;
+    let (m, spent_s) = match known {
+        Some(m) => (m, 0.0),
+        None => {
+            let m = run_on(
+                minimum_peak_problem(p),
+                Some(first.clone()),
+                verbose,
+                threads,
+            )?;
+            let t = m.time_s;
+            (m, t)
+        }
+    };
     let p_star = m
         .plan
         .optimised_peak_nms()
@@ -115,7 +126,7 @@ pub fn settle(
         minimum_peak_status: m.status,
         minimum_peak_nms: p_star,
         outcome: LimitOutcome::Undecided,
-        time_s: m.time_s,
+        time_s: spent_s,
     };
     let decided = decide(p_star, limit, p.objective == ObjectiveKind::PeakMomentum);
     let (mut out, status) = match decided {

@@ -25,6 +25,7 @@ use crate::ocp::{self, GuessKind, Sense};
 use crate::problem::Problem;
 
 /// Everything a solve produced.
+#[derive(Clone)]
 pub struct Solve {
     /// The problem.
     pub problem: Problem,
@@ -73,26 +74,26 @@ pub fn run_on(
     verbose: bool,
     threads: usize,
 ) -> Result<Solve, SolverError> {
-    run_settling(p, mesh, verbose, threads, true)
+    run_knowing(p, mesh, verbose, threads, None)
 }
 
-/// [`run`] without settling a momentum limit by the minimum-peak problem
-/// ([`limit`]): for a caller that already has that problem's answer (the
-/// audit's own optimum).
+/// [`run`] with the answer of `p`'s minimum-peak problem at hand
+/// (`minimum`, the audit's own optimum): a momentum limit is settled by it
+/// ([`limit::settle`]) instead of by solving that problem again.
 ///
 /// # Errors
 /// As [`run`].
-pub fn run_unsettled(p: Problem) -> Result<Solve, SolverError> {
-    run_settling(p, None, false, parallelism(), false)
+pub fn run_with_minimum_peak(p: Problem, minimum: Solve) -> Result<Solve, SolverError> {
+    run_knowing(p, None, false, parallelism(), Some(minimum))
 }
 
-/// [`run_on`], the limit settled when `settle` says so.
-fn run_settling(
+/// [`run_on`], the limit settled by `minimum` when given.
+fn run_knowing(
     p: Problem,
     mesh: Option<Mesh>,
     verbose: bool,
     threads: usize,
-    settle: bool,
+    minimum: Option<Solve>,
 ) -> Result<Solve, SolverError> {
     let mut settings = ocp::settings(&p, verbose);
     settings.deadline =
@@ -120,10 +121,7 @@ fn run_settling(
         r
     };
     r.starts = records;
-    if !settle {
-        return Ok(r);
-    }
-    limit::settle(&p, &first, r, &settings, verbose, threads)
+    limit::settle(&p, &first, r, &settings, verbose, threads, minimum)
 }
 
 /// The cores to run starts on.

@@ -8,6 +8,7 @@ use crate::ocp::{self, Sense, ZpmOcp};
 use crate::problem::{ObjectiveKind, Problem};
 
 /// A solved ZPM problem: the solver's solution and the SI reading of it.
+#[derive(Clone)]
 pub struct Plan {
     /// The problem.
     pub zocp: ZpmOcp,

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use zpm_solver::SolverError;
 
 use crate::ocp;
-use crate::pipeline::{self, Solve, SolveStatus, limit};
+use crate::pipeline::{self, Solve, SolveStatus};
 use crate::problem::{ObjectiveKind, Problem};
 
 /// Relative band within which a bound counts as tight.
@@ -107,68 +107,21 @@ pub fn verified_solve(p: &Problem) -> Result<Solve, SolverError> {
     pipeline::run(p.clone(), None, false)
 }
 
-/// What the solve of a problem at `h0 = bound` reached.
-struct Confirmation {
-    /// Its status, the limit settled by the minimum peak.
-    status: SolveStatus,
-    /// Its dense peak (N·m·s).
-    peak_dense_nms: f64,
-    /// The minimum peak without the limit that settled it (N·m·s).
-    minimum_peak_nms: Option<f64>,
-}
-
 /// Solve `p` at `h0 = bound` (N·m·s) as a user would: from the problem's
-/// own mesh, adapting it, the limit settled by the minimum peak
-/// ([`limit::settle`]). Where `p` is that minimum-peak problem (the peak
-/// objective, no limit of its own) its optimum `r` is that minimum peak,
-/// so it settles the limit without being solved again.
-fn confirm(p: &Problem, r: &Solve, bound: f64) -> Result<Confirmation, SolverError> {
+/// own mesh, adapting it, the limit settled by the minimum peak. Where `p`
+/// is that minimum-peak problem (the peak objective, no limit of its own)
+/// its optimum `r` settles the limit without being solved again.
+fn confirm(p: &Problem, r: &Solve, bound: f64) -> Result<Solve, SolverError> {
     let mut q = p.clone();
     q.cmg.h0_nms = Some(bound);
-    let of = |c: &Solve| Confirmation {
-        status: c.status,
-        peak_dense_nms: c.peak_dense_nms(),
-        minimum_peak_nms: c.limit_check.as_ref().and_then(|l| l.minimum_peak_nms),
-    };
     let own_minimum = p.objective == ObjectiveKind::PeakMomentum
         && ocp::momentum_limit_nms(p).is_none()
         && r.status == SolveStatus::Converged;
-    if !own_minimum {
-        return pipeline::run(q, None, false).map(|c| of(&c));
+    if own_minimum {
+        pipeline::run_with_minimum_peak(q, r.clone())
+    } else {
+        pipeline::run(q, None, false)
     }
-    let started = std::time::Instant::now();
-    let c = pipeline::run_unsettled(q.clone())?;
-    // As `limit::settle`: a verified optimum, or a run cut short by the
-    // budget or an interrupt, stands as it is.
-    let budget_spent = pipeline::interrupt::handle().is_raised()
-        || started.elapsed().as_secs_f64() >= q.time_limit_s;
-    if budget_spent
-        || matches!(
-            c.status,
-            SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
-        )
-    {
-        return Ok(of(&c));
-    }
-    let limit = ocp::momentum_limit_nms(&q).unwrap_or(f64::INFINITY);
-    let p_star = r.plan.optimised_peak_nms();
-    Ok(match limit::decide(p_star, limit, true) {
-        // The minimum-peak path is the answer, as `settle` returns it.
-        limit::LimitOutcome::Above => Confirmation {
-            status: SolveStatus::PeakAboveLimit,
-            minimum_peak_nms: p_star,
-            ..of(r)
-        },
-        limit::LimitOutcome::Inactive | limit::LimitOutcome::Resolved => Confirmation {
-            status: SolveStatus::Converged,
-            minimum_peak_nms: p_star,
-            ..of(r)
-        },
-        limit::LimitOutcome::Undecided => Confirmation {
-            minimum_peak_nms: None,
-            ..of(&c)
-        },
-    })
 }
 
 /// Audit one problem.
@@ -187,14 +140,14 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
         Some(match c.status {
             SolveStatus::Converged => format!(
                 "a path was found at h0 = bound (peak {:.2} N·m·s): the verdict is contradicted",
-                c.peak_dense_nms
+                c.peak_dense_nms()
             ),
             SolveStatus::SubproblemInfeasible => {
                 "no path at h0 = bound (subproblems infeasible)".into()
             }
             SolveStatus::PeakAboveLimit => format!(
                 "no path at h0 = bound: without the limit the minimum peak is {:.2} N·m·s",
-                c.minimum_peak_nms.unwrap_or(f64::NAN)
+                c.plan.optimised_peak_nms().unwrap_or(f64::NAN)
             ),
             o => format!("no path found at h0 = bound ({o})"),
         })
