@@ -49,12 +49,17 @@ use crate::nlp::{ConeInstance, Evaluation, Nlp};
 use crate::sqp::{Residuals, along};
 use system::{Assembly, Item, Layout, assemble, item_gradients, items_values, solve_al};
 
-/// First barrier parameter (scaled units): small enough that the barrier
-/// keeps the SQP's basin (IPOPT's 0.1 moved pitch90_gg's 91-node stage to
-/// another local optimum), large enough that the slacks of the held cones
-/// are not pinned to their boundary (1e-8 cut the steps to 1e-7 on the
-/// torque-free family cases); 1e-4 and 1e-3 converge the same cases.
-const MU_START: f64 = 1e-3;
+/// First barrier parameter (scaled units) of a finish after a stall:
+/// small enough that the barrier keeps the SQP's basin (IPOPT's 0.1 moved
+/// pitch90_gg's 91-node stage to another local optimum), large enough that
+/// the slacks of the held cones are not pinned to their boundary (1e-8 cut
+/// the steps to 1e-7 on the torque-free family cases); 1e-4 and 1e-3
+/// converge the same cases.
+pub(crate) const MU_START: f64 = 1e-3;
+/// First barrier parameter of the hand-over from a run converging
+/// linearly near a solution: its point is close enough that the barrier
+/// levels above this only cost iterations (the slacks keep [`PUSH`]).
+pub(crate) const MU_START_NEAR: f64 = 1e-5;
 /// The barrier problem is solved when its error is below this many `μ`.
 const KAPPA_EPSILON: f64 = 10.0;
 /// Linear and superlinear decrease of `μ`.
@@ -106,6 +111,8 @@ pub(crate) struct WarmStart<'a> {
     pub(crate) y: &'a [f64],
     /// Multipliers of the constraint rows.
     pub(crate) lambda: &'a [f64],
+    /// The first barrier parameter ([`MU_START`] or [`MU_START_NEAR`]).
+    pub(crate) mu: f64,
 }
 
 /// The primal-dual iterate.
@@ -286,7 +293,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         let factor = quasi_definite_factor(&layout.pattern, n)?;
         let g = items_values(&layout, &cones, &ev, &y);
         let grads = item_gradients(&*nlp, &layout.items, &ev, &y, &layout.columns);
-        let mu = MU_START;
+        let mu = start.mu;
         let s: Vec<f64> = g
             .iter()
             .map(|gi| (-gi).max(PUSH * gi.abs().max(1.0)))
@@ -937,6 +944,7 @@ mod tests {
     const START: WarmStart<'static> = WarmStart {
         y: &[0.0, 0.0, 3.0],
         lambda: &[0.0],
+        mu: MU_START,
     };
 
     /// The cone is active (the unconstrained minimum (1, 1, 1) is outside
@@ -957,6 +965,42 @@ mod tests {
             f.lambda
         );
         assert!(f.residuals.max() <= 1e-9);
+    }
+
+    /// From near the minimum and the hand-over's smaller first barrier
+    /// parameter, the same minimum, in no more iterations than from the
+    /// stall's.
+    #[test]
+    fn the_hand_over_start_reaches_the_same_minimum_from_near_it() {
+        let a = std::f64::consts::FRAC_1_SQRT_2;
+        let y = [0.7, 0.7, 1.6];
+        let near = |mu| WarmStart {
+            y: &y,
+            lambda: &[-1.6],
+            mu,
+        };
+        let from_stall = finish(&mut on_a_disc(), &near(MU_START), 1e-9, 100, false, &|| {
+            true
+        })
+        .expect("converged from the stall's barrier parameter");
+        let from_near = finish(
+            &mut on_a_disc(),
+            &near(MU_START_NEAR),
+            1e-9,
+            100,
+            false,
+            &|| true,
+        )
+        .expect("converged from the hand-over's barrier parameter");
+        for (got, want) in from_near.y.iter().zip([a, a, 3.0 - 2.0 * a]) {
+            assert!((got - want).abs() < 1e-7, "{:?}", from_near.y);
+        }
+        assert!(
+            from_near.iterations <= from_stall.iterations,
+            "{} against {}",
+            from_near.iterations,
+            from_stall.iterations
+        );
     }
 
     /// A finish that is told to stop returns nothing.

@@ -74,7 +74,7 @@ pub fn solve<P: Nlp + Send>(
         let limit = settings
             .interior_finish
             .map(|l| l.min(HANDOVER_INTERIOR_ITERATIONS));
-        if let Some(more) = sqp.adopt_interior_finish(limit) {
+        if let Some(more) = sqp.adopt_interior_finish(limit, FinishFrom::Near) {
             return sqp.finish(Status::Converged, iterations + more);
         }
         // The finish did not converge: the SQP goes on from its point.
@@ -83,11 +83,20 @@ pub fn solve<P: Nlp + Send>(
     if matches!(
         status,
         Status::Stalled | Status::IterationLimit | Status::LineSearchFailed
-    ) && let Some(more) = sqp.adopt_interior_finish(settings.interior_finish)
+    ) && let Some(more) = sqp.adopt_interior_finish(settings.interior_finish, FinishFrom::Stall)
     {
         return sqp.finish(Status::Converged, iterations + more);
     }
     sqp.finish(status, iterations)
+}
+
+/// Where the interior-point finish takes over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FinishFrom {
+    /// A run converging linearly near a solution (the hand-over).
+    Near,
+    /// A run that stalled, hit its iteration limit or failed its line search.
+    Stall,
 }
 
 /// Interior-point iterations of the hand-over, at most (per attempt: the
@@ -295,12 +304,22 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     }
 
     /// The interior-point finish from the current point and multipliers,
-    /// in at most `limit` iterations, within the run's time budget (timed).
-    fn interior_finish(&mut self, limit: usize) -> Option<crate::interior::Finish> {
+    /// in at most `limit` iterations, within the run's time budget (timed):
+    /// from a smaller barrier parameter near a solution than after a stall.
+    fn interior_finish(
+        &mut self,
+        limit: usize,
+        from: FinishFrom,
+    ) -> Option<crate::interior::Finish> {
         let clock = Instant::now();
+        let mu = match from {
+            FinishFrom::Near => crate::interior::MU_START_NEAR,
+            FinishFrom::Stall => crate::interior::MU_START,
+        };
         let start = crate::interior::WarmStart {
             y: &self.y,
             lambda: &self.lambda,
+            mu,
         };
         let (settings, run) = (self.settings, &self.run);
         let go_on = || {
@@ -325,8 +344,8 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     /// The interior-point finish from the current point in at most `limit`
     /// iterations, adopted when it converges: its iterations, or `None`
     /// (the point unchanged) when the finish is off or did not converge.
-    fn adopt_interior_finish(&mut self, limit: Option<usize>) -> Option<usize> {
-        let f = self.interior_finish(limit?)?;
+    fn adopt_interior_finish(&mut self, limit: Option<usize>, from: FinishFrom) -> Option<usize> {
+        let f = self.interior_finish(limit?, from)?;
         self.y = f.y;
         self.lambda = f.lambda;
         self.run.residuals = f.residuals;
