@@ -68,6 +68,12 @@ fn unsettled(r: &Solve, settings: &Settings) -> bool {
     !cut && settings.budget_spent().is_none()
 }
 
+/// Whether `p` is its own minimum-peak problem ([`minimum_peak_problem`]):
+/// the peak-momentum objective and no momentum limit.
+pub fn is_minimum_peak_problem(p: &Problem) -> bool {
+    p.objective == ObjectiveKind::PeakMomentum && ocp::momentum_limit_nms(p).is_none()
+}
+
 /// `p` without its momentum limit, with the peak-momentum objective.
 fn minimum_peak_problem(p: &Problem) -> Problem {
     let mut free = p.clone();

@@ -15,9 +15,8 @@
 use serde::{Deserialize, Serialize};
 use zpm_solver::SolverError;
 
-use crate::ocp;
 use crate::pipeline::{self, Solve, SolveStatus};
-use crate::problem::{ObjectiveKind, Problem};
+use crate::problem::Problem;
 
 /// Relative band within which a bound counts as tight.
 pub const TIGHT_BAND: f64 = 0.005;
@@ -114,9 +113,8 @@ pub fn verified_solve(p: &Problem) -> Result<Solve, SolverError> {
 fn confirm(p: &Problem, r: &Solve, bound: f64) -> Result<Solve, SolverError> {
     let mut q = p.clone();
     q.cmg.h0_nms = Some(bound);
-    let own_minimum = p.objective == ObjectiveKind::PeakMomentum
-        && ocp::momentum_limit_nms(p).is_none()
-        && r.status == SolveStatus::Converged;
+    let own_minimum =
+        pipeline::limit::is_minimum_peak_problem(p) && r.status == SolveStatus::Converged;
     if own_minimum {
         pipeline::run_with_minimum_peak(q, r.clone())
     } else {
