@@ -662,16 +662,21 @@ fn symmetric_product(pattern: &Pattern, values: &[f64], x: &[f64], out: &mut [f6
     accumulate_product(pattern, values, x, 1.0, out);
 }
 
-/// `out += sign · M x` (`sign` ±1, so the sums round as written out).
+/// `out += sign · M x` (`sign` ±1): each column's entries scatter into
+/// `out` and gather, for the mirrored lower triangle, into one sum added to
+/// `out[c]` (one pass over the column, no repeated store to `out[c]`).
 fn accumulate_product(pattern: &Pattern, values: &[f64], x: &[f64], sign: f64, out: &mut [f64]) {
     for c in 0..pattern.ncols {
-        for k in pattern.colptr[c]..pattern.colptr[c + 1] {
-            let r = pattern.rowval[k];
-            out[r] += sign * values[k] * x[c];
+        let (lo, hi) = (pattern.colptr[c], pattern.colptr[c + 1]);
+        let xc = sign * x[c];
+        let mut gathered = 0.0;
+        for (&r, &v) in pattern.rowval[lo..hi].iter().zip(&values[lo..hi]) {
+            out[r] += v * xc;
             if r != c {
-                out[c] += sign * values[k] * x[r];
+                gathered += v * x[r];
             }
         }
+        out[c] += sign * gathered;
     }
 }
 

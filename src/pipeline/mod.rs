@@ -6,6 +6,7 @@
 pub mod dense;
 pub mod interrupt;
 pub mod limit;
+pub mod mirror;
 pub mod plan;
 pub mod propagate;
 pub mod refine;
@@ -102,9 +103,17 @@ fn run_knowing(
     let first = mesh.unwrap_or_else(|| Mesh::equal_segments(p.nodes_per_segment.clone()));
     let all = ocp::starts(&p);
     let chosen_starts = &all[..p.starts.min(all.len())];
-    let solves = starts::solve_all(&p, &first, chosen_starts, &settings, threads.max(1))?;
+    let mirror_of = starts::mirrors(&p, &first, chosen_starts);
+    let solves = starts::solve_all(
+        &p,
+        &first,
+        chosen_starts,
+        &mirror_of,
+        &settings,
+        threads.max(1),
+    )?;
     let best = starts::best(&solves);
-    let records = starts::records(chosen_starts, &solves, best);
+    let records = starts::records(chosen_starts, &solves, &mirror_of, best);
     let starts_s: f64 = solves.iter().map(|r| r.time_s).sum();
     let Some(chosen) = solves.into_iter().nth(best) else {
         unreachable!("at least one start")

@@ -2,13 +2,16 @@
 //! set of diverse starts (two at a time on two cores), the best converged
 //! one kept for refinement. Why: the ZPM problems have several local
 //! optima (the two senses of a 180° turn, paths that use the gravity
-//! gradient differently), and an SQP finds the one nearest its start.
+//! gradient differently), and an SQP finds the one nearest its start. A
+//! reverse-sense start that is the mirror image of a direct one
+//! ([`mirror`](crate::pipeline::mirror)) is not solved: its run would be
+//! the image of that start's, with the same objective and peak.
 
 use serde::Serialize;
 use zpm_solver::{Mesh, Settings, SolverError};
 
-use crate::ocp::{self, GuessKind, Start};
-use crate::pipeline::{Solve, SolveStatus, run_from};
+use crate::ocp::{self, GuessKind, Sense, Start};
+use crate::pipeline::{Solve, SolveStatus, mirror, run_from};
 use crate::problem::Problem;
 
 /// What one start reached on the first mesh.
@@ -33,6 +36,11 @@ pub struct StartRecord {
     pub time_s: f64,
     /// Whether the refinement continued from it.
     pub chosen: bool,
+    /// The start (index in `solver.starts`) whose mirror image this start
+    /// is: not solved, its outcome that start's by symmetry (iterations
+    /// and time 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mirror_of: Option<usize>,
 }
 
 impl StartRecord {
@@ -46,8 +54,27 @@ impl StartRecord {
             iterations: r.plan.solution.iterations,
             time_s: r.time_s,
             chosen: false,
+            mirror_of: None,
         }
     }
+}
+
+/// For each start, the earlier direct-sense start of the same guess whose
+/// mirror image it is ([`mirror::is_mirror`]), if any.
+pub fn mirrors(p: &Problem, mesh: &Mesh, starts: &[Start]) -> Vec<Option<usize>> {
+    starts
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            if s.sense != Sense::Reverse {
+                return None;
+            }
+            let i = starts[..j]
+                .iter()
+                .position(|d| d.sense == Sense::Direct && d.guess == s.guess)?;
+            mirror::is_mirror(p, mesh, s.guess).then_some(i)
+        })
+        .collect()
 }
 
 /// Solve one start on `mesh`: the analytic guess, or for the torque-free
@@ -76,9 +103,10 @@ fn solve_start(
     run_from(p, Some(mesh.clone()), start.sense, guess, settings)
 }
 
-/// Solve every start on `mesh`, on up to `threads` threads (each solve is
-/// deterministic, so the results do not depend on the scheduling); the
-/// solves in start order.
+/// Solve every start on `mesh` but the mirror images `mirror_of` names,
+/// on up to `threads` threads (each solve is deterministic, so the results
+/// do not depend on the scheduling); the solves in start order, a mirror
+/// image's the solve of the start it mirrors with no time.
 ///
 /// # Errors
 /// The first [`SolverError`] of any start.
@@ -86,6 +114,7 @@ pub fn solve_all(
     p: &Problem,
     mesh: &Mesh,
     starts: &[Start],
+    mirror_of: &[Option<usize>],
     settings: &Settings,
     threads: usize,
 ) -> Result<Vec<Solve>, SolverError> {
@@ -100,29 +129,40 @@ pub fn solve_all(
         loop {
             let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             let Some(&start) = starts.get(i) else { break };
+            if mirror_of.get(i).copied().flatten().is_some() {
+                continue;
+            }
             let r = solve_start(p, mesh, start, settings);
             if let Ok(mut slot) = results[i].lock() {
                 *slot = Some(r);
             }
         }
     };
+    let solved = starts.len() - mirror_of.iter().flatten().count();
     std::thread::scope(|scope| {
-        for _ in 1..threads.clamp(1, starts.len().max(1)) {
+        for _ in 1..threads.clamp(1, solved.max(1)) {
             scope.spawn(work);
         }
         work();
     });
-    results
-        .into_iter()
-        .map(|m| {
-            m.into_inner()
-                .ok()
-                .flatten()
-                .unwrap_or(Err(SolverError::InvalidProblem {
-                    what: "a start was not solved".into(),
-                }))
-        })
-        .collect()
+    let mut solves: Vec<Solve> = Vec::with_capacity(starts.len());
+    for (j, slot) in results.into_iter().enumerate() {
+        let solve =
+            match mirror_of.get(j).copied().flatten() {
+                // Invariant: a mirror names an earlier start, solved above.
+                Some(i) if i < j => Solve {
+                    time_s: 0.0,
+                    ..solves[i].clone()
+                },
+                _ => slot.into_inner().ok().flatten().unwrap_or(Err(
+                    SolverError::InvalidProblem {
+                        what: "a start was not solved".into(),
+                    },
+                ))?,
+            };
+        solves.push(solve);
+    }
+    Ok(solves)
 }
 
 /// Objectives within this relative amount are the same optimum: the
@@ -156,15 +196,27 @@ pub fn best(solves: &[Solve]) -> usize {
         .map_or(0, |(i, _)| i)
 }
 
-/// The records of `solves`, `chosen` marking the start that was refined.
-pub fn records(starts: &[Start], solves: &[Solve], chosen: usize) -> Vec<StartRecord> {
+/// The records of `solves`, `chosen` marking the start that was refined
+/// and `mirror_of` the mirror images (not solved: no iterations, no time).
+pub fn records(
+    starts: &[Start],
+    solves: &[Solve],
+    mirror_of: &[Option<usize>],
+    chosen: usize,
+) -> Vec<StartRecord> {
     starts
         .iter()
         .zip(solves)
         .enumerate()
-        .map(|(i, (&s, r))| StartRecord {
-            chosen: i == chosen,
-            ..StartRecord::of(s, r)
+        .map(|(i, (&s, r))| {
+            let mirror = mirror_of.get(i).copied().flatten();
+            let base = StartRecord::of(s, r);
+            StartRecord {
+                chosen: i == chosen,
+                mirror_of: mirror,
+                iterations: if mirror.is_some() { 0 } else { base.iterations },
+                ..base
+            }
         })
         .collect()
 }

@@ -522,7 +522,8 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
     let mut s = String::from(
         "## 3. The optima\n\n\
          `starts` lists the objective each start reached on the file's 8 × 5 mesh (the one \
-         refined marked *); `meshes` the refinement's meshes; `p` the optimised peak. The last \
+         refined marked *; `= mirror of k`: the mirror image of start k, not solved, its \
+         outcome start k's by symmetry, docs/solver.md §11); `meshes` the refinement's meshes; `p` the optimised peak. The last \
          two columns are the node and dense peaks of the plain solve on the fixed 8 × 5 mesh \
          (the fixed-mesh study below): where they differ, the node-only peak was a mesh \
          artifact.\n\n\
@@ -572,9 +573,13 @@ fn start_label(st: &crate::pipeline::starts::StartRecord) -> String {
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
-    match st.start.sense {
+    let label = match st.start.sense {
         crate::ocp::Sense::Direct => g,
         crate::ocp::Sense::Reverse => format!("{g} (rev)"),
+    };
+    match st.mirror_of {
+        Some(m) => format!("{label} = mirror of {}", m + 1),
+        None => label,
     }
 }
 

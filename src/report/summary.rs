@@ -236,16 +236,19 @@ fn starts_lines(r: &Solve) -> String {
     let mut t = String::new();
     if r.starts.len() > 1 {
         for (i, st) in r.starts.iter().enumerate() {
+            let how = match st.mirror_of {
+                Some(m) => format!("mirror image of start {}, not solved", m + 1),
+                None => format!("{} iterations", st.iterations),
+            };
             let _ = writeln!(
                 t,
-                "  start {:<2}            {:?} {:?}: {}, objective {:.6}, peak {:.3} N·m·s (nodes), {} iterations{}",
+                "  start {:<2}            {:?} {:?}: {}, objective {:.6}, peak {:.3} N·m·s (nodes), {how}{}",
                 i + 1,
                 st.start.guess,
                 st.start.sense,
                 st.status,
                 st.objective,
                 st.peak_nodes_nms,
-                st.iterations,
                 if st.chosen { "  ← refined" } else { "" }
             );
         }

@@ -303,8 +303,20 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         self.n_nodes * self.dims.nx + self.segments.len() * self.dims.nx
     }
 
-    /// Scaled decision vector from a guess in problem units.
+    /// Scaled decision vector from a guess in problem units, clamped to
+    /// the bounds.
     pub fn pack(&self, guess: &Guess) -> Vec<f64> {
+        let mut y = self.pack_unclamped(guess);
+        for i in 0..self.n {
+            y[i] = y[i].clamp(self.lower[i], self.upper[i]);
+        }
+        y
+    }
+
+    /// [`Transcription::pack`] without the clamp to the bounds: each
+    /// variable the guess's value of its component, scaled (for maps of the
+    /// layout, such as a sign per component).
+    pub fn pack_unclamped(&self, guess: &Guess) -> Vec<f64> {
         let d = &self.dims;
         let mut y = vec![0.0; self.n];
         for (sp, t) in self.state_times().into_iter().enumerate() {
@@ -324,9 +336,6 @@ impl<'a, D: Derivatives> Transcription<'a, D> {
         for i in 0..d.np {
             let c = self.col_p(i);
             y[c] = guess.params[i] / self.var_scale[c];
-        }
-        for i in 0..self.n {
-            y[i] = y[i].clamp(self.lower[i], self.upper[i]);
         }
         y
     }
