@@ -523,7 +523,8 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
         "## 3. The optima\n\n\
          `starts` lists the objective each start reached on the file's 8 × 5 mesh (the one \
          refined marked *; `= mirror of k`: the mirror image of start k, not solved, its \
-         outcome start k's by symmetry, docs/solver.md §11); `meshes` the refinement's meshes; `p` the optimised peak. The last \
+         outcome start k's by symmetry, docs/solver.md §11); `meshes` the refinement's \
+         meshes; `p` the optimised peak. The last \
          two columns are the node and dense peaks of the plain solve on the fixed 8 × 5 mesh \
          (the fixed-mesh study below): where they differ, the node-only peak was a mesh \
          artifact.\n\n\
