@@ -131,6 +131,12 @@ pub trait Nlp {
     /// Choose objective and row scales from the derivatives at the initial
     /// point `y`; later evaluations use them.
     fn autoscale(&mut self, y: &[f64]);
+    /// The factor on the objective that the scaling put there (the
+    /// objective [`Nlp::evaluate`] returns over the problem's own): 1
+    /// unless [`Nlp::autoscale`] chose one.
+    fn objective_scale(&self) -> f64 {
+        1.0
+    }
     /// Objective and constraints at `y`, with the gradient and the
     /// Jacobian when `derivatives`.
     fn evaluate(&mut self, y: &[f64], derivatives: bool) -> Evaluation;

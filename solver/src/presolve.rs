@@ -88,6 +88,8 @@ pub fn solve_sequenced<D: Derivatives>(
         tolerance: pre.tolerance,
         max_iterations: pre.max_iterations,
         stall_window: None,
+        // The caller's checkpoint is for the solve on its own mesh.
+        checkpoint: None,
         ..settings.clone()
     };
     let coarse = solve(ocp, &pre.mesh, guess, &coarse_settings)?;

@@ -23,6 +23,9 @@ pub enum Status {
     TimeLimit,
     /// The caller's interrupt flag ([`crate::Settings::interrupt`]) was set.
     Interrupted,
+    /// The caller's checkpoint ([`crate::Settings::checkpoint`]) stopped
+    /// the run part-way.
+    Screened,
 }
 
 impl Status {
@@ -37,6 +40,7 @@ impl Status {
             Status::NumericalError => "numerical-error",
             Status::TimeLimit => "time-limit",
             Status::Interrupted => "interrupted",
+            Status::Screened => "screened",
         }
     }
 

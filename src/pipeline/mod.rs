@@ -10,6 +10,7 @@ pub mod mirror;
 pub mod plan;
 pub mod propagate;
 pub mod refine;
+pub mod screen;
 pub mod starts;
 pub mod status;
 pub mod verify;

@@ -5,12 +5,15 @@
 //! gradient differently), and an SQP finds the one nearest its start. A
 //! reverse-sense start that is the mirror image of a direct one
 //! ([`mirror`](crate::pipeline::mirror)) is not solved: its run would be
-//! the image of that start's, with the same objective and peak.
+//! the image of that start's, with the same objective and peak; and a
+//! start clearly above the others part-way is stopped there
+//! ([`screen`](crate::pipeline::screen)).
 
 use serde::Serialize;
-use zpm_solver::{Mesh, Settings, SolverError};
+use zpm_solver::{Checkpoint, Mesh, Settings, SolverError};
 
 use crate::ocp::{self, GuessKind, Sense, Start};
+use crate::pipeline::screen::{Hold, Screen};
 use crate::pipeline::{Solve, SolveStatus, mirror, run_from};
 use crate::problem::Problem;
 
@@ -32,7 +35,7 @@ pub struct StartRecord {
     pub peak_dense_nms: f64,
     /// SQP iterations.
     pub iterations: usize,
-    /// Wall time (s).
+    /// SQP wall time (s), without the time it waited at the screening.
     pub time_s: f64,
     /// Whether the refinement continued from it.
     pub chosen: bool,
@@ -79,12 +82,14 @@ pub fn mirrors(p: &Problem, mesh: &Mesh, starts: &[Start]) -> Vec<Option<usize>>
 
 /// Solve one start on `mesh`: the analytic guess, or for the torque-free
 /// start the same problem without environment torques first, whose
-/// optimum is the guess.
+/// optimum is the guess; `checkpoint` (the screening) in the start's own
+/// solve only.
 fn solve_start(
     p: &Problem,
     mesh: &Mesh,
     start: Start,
     settings: &Settings,
+    checkpoint: Checkpoint,
 ) -> Result<Solve, SolverError> {
     let units = ocp::Units::of(p);
     let guess = if start.guess == GuessKind::TorqueFree {
@@ -100,13 +105,19 @@ fn solve_start(
         None
     };
     let guess = guess.unwrap_or_else(|| ocp::guess(p, &units, start.guess, start.sense));
-    run_from(p, Some(mesh.clone()), start.sense, guess, settings)
+    let screened = Settings {
+        checkpoint: Some(checkpoint),
+        ..settings.clone()
+    };
+    run_from(p, Some(mesh.clone()), start.sense, guess, &screened)
 }
 
 /// Solve every start on `mesh` but the mirror images `mirror_of` names,
-/// on up to `threads` threads (each solve is deterministic, so the results
-/// do not depend on the scheduling); the solves in start order, a mirror
-/// image's the solve of the start it mirrors with no time.
+/// on up to `threads` threads, screened ([`screen`](crate::pipeline::screen)):
+/// a start far above another at the screening tolerance stops there. Each solve and each
+/// screening decision is deterministic, so the results do not depend on
+/// the scheduling. The solves in start order, a mirror image's the solve
+/// of the start it mirrors with no time.
 ///
 /// # Errors
 /// The first [`SolverError`] of any start.
@@ -122,44 +133,55 @@ pub fn solve_all(
         stall_window: Some(START_STALL_WINDOW),
         ..settings.clone()
     };
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<Solve, SolverError>>>> =
-        starts.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    let work = || {
-        loop {
-            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            let Some(&start) = starts.get(i) else { break };
-            if mirror_of.get(i).copied().flatten().is_some() {
-                continue;
-            }
-            let r = solve_start(p, mesh, start, settings);
-            if let Ok(mut slot) = results[i].lock() {
-                *slot = Some(r);
-            }
-        }
-    };
-    let solved = starts.len() - mirror_of.iter().flatten().count();
-    std::thread::scope(|scope| {
-        for _ in 1..threads.clamp(1, solved.max(1)) {
-            scope.spawn(work);
-        }
-        work();
+    let solved: Vec<usize> = (0..starts.len())
+        .filter(|&i| mirror_of.get(i).copied().flatten().is_none())
+        .collect();
+    // The screening numbers the solved starts 0, 1, … in start order.
+    let screen = Screen::new(solved.len(), threads);
+    let results: Vec<Option<Result<Solve, SolverError>>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = solved
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let screen = &screen;
+                scope.spawn(move || {
+                    let _hold = Hold::take(screen, k);
+                    let r = solve_start(p, mesh, starts[i], settings, screen.checkpoint(k));
+                    let objective = r
+                        .as_ref()
+                        .ok()
+                        .filter(|r| r.status.sqp_converged())
+                        .map(|r| r.plan.solution.objective);
+                    screen.report(k, objective);
+                    r
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| match h.join() {
+                Ok(r) => Some(r),
+                Err(panic) => std::panic::resume_unwind(panic),
+            })
+            .collect()
     });
+    let mut by_start: Vec<Option<Result<Solve, SolverError>>> =
+        (0..starts.len()).map(|_| None).collect();
+    for (k, r) in results.into_iter().enumerate() {
+        by_start[solved[k]] = r;
+    }
     let mut solves: Vec<Solve> = Vec::with_capacity(starts.len());
-    for (j, slot) in results.into_iter().enumerate() {
-        let solve =
-            match mirror_of.get(j).copied().flatten() {
-                // Invariant: a mirror names an earlier start, solved above.
-                Some(i) if i < j => Solve {
-                    time_s: 0.0,
-                    ..solves[i].clone()
-                },
-                _ => slot.into_inner().ok().flatten().unwrap_or(Err(
-                    SolverError::InvalidProblem {
-                        what: "a start was not solved".into(),
-                    },
-                ))?,
-            };
+    for (j, slot) in by_start.into_iter().enumerate() {
+        let solve = match mirror_of.get(j).copied().flatten() {
+            // Invariant: a mirror names an earlier start, solved above.
+            Some(i) if i < j => Solve {
+                time_s: 0.0,
+                ..solves[i].clone()
+            },
+            _ => slot.unwrap_or(Err(SolverError::InvalidProblem {
+                what: "a start was not solved".into(),
+            }))?,
+        };
         solves.push(solve);
     }
     Ok(solves)

@@ -32,6 +32,10 @@ pub enum SolveStatus {
     TimeLimit,
     /// The user interrupted the solve.
     Interrupted,
+    /// A start of the multi-start stopped part-way: at the screening
+    /// tolerance its objective was too far above an earlier start's
+    /// ([`crate::pipeline::screen`]). Never the status of a whole solve.
+    ScreenedOut,
 }
 
 impl SolveStatus {
@@ -47,6 +51,7 @@ impl SolveStatus {
             S::NumericalError => SolveStatus::NumericalError,
             S::TimeLimit => SolveStatus::TimeLimit,
             S::Interrupted => SolveStatus::Interrupted,
+            S::Screened => SolveStatus::ScreenedOut,
         }
     }
 
@@ -73,6 +78,7 @@ impl SolveStatus {
             SolveStatus::NumericalError => "numerical-error",
             SolveStatus::TimeLimit => "time-limit",
             SolveStatus::Interrupted => "interrupted",
+            SolveStatus::ScreenedOut => "screened-out",
         }
     }
 

@@ -519,17 +519,20 @@ fn figures_section(r: &Results) -> String {
 /// Section 3: each optimum, how it was found, and what a fixed 40-node
 /// mesh would have reported instead.
 fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
-    let mut s = String::from(
+    let mut s = format!(
         "## 3. The optima\n\n\
          `starts` lists the objective each start reached on the file's 8 × 5 mesh (the one \
          refined marked *; `= mirror of k`: the mirror image of start k, not solved, its \
-         outcome start k's by symmetry, docs/solver.md §11); `meshes` the refinement's \
+         outcome start k's by symmetry, docs/solver.md §11; `(screened)`: stopped at the \
+         screening tolerance, its objective there more than {margin:.0} % above the lowest start's, \
+         docs/solver.md §11); `meshes` the refinement's \
          meshes; `p` the optimised peak. The last \
          two columns are the node and dense peaks of the plain solve on the fixed 8 × 5 mesh \
          (the fixed-mesh study below): where they differ, the node-only peak was a mesh \
          artifact.\n\n\
          | problem | starts (objective) | meshes | final N × K | max error | p (N·m·s) | dense | propagated | 8 × 5 nodes | 8 × 5 dense |\n\
          |---|---|---:|---|---:|---:|---:|---:|---:|---:|\n",
+        margin = 100.0 * crate::pipeline::screen::SCREEN_MARGIN,
     );
     for r in audit_rows {
         let starts: Vec<String> = r
@@ -537,10 +540,15 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
             .iter()
             .map(|st| {
                 format!(
-                    "{}{} {:.1}",
+                    "{}{} {:.1}{}",
                     if st.chosen { "*" } else { "" },
                     start_label(st),
-                    st.objective
+                    st.objective,
+                    if st.status == crate::pipeline::SolveStatus::ScreenedOut {
+                        " (screened)"
+                    } else {
+                        ""
+                    }
                 )
             })
             .collect();

@@ -238,6 +238,12 @@ fn starts_lines(r: &Solve) -> String {
         for (i, st) in r.starts.iter().enumerate() {
             let how = match st.mirror_of {
                 Some(m) => format!("mirror image of start {}, not solved", m + 1),
+                None if st.status == SolveStatus::ScreenedOut => format!(
+                    "{} iterations, stopped at the screening tolerance {:.0e}: more than {:.0} % above the lowest start",
+                    st.iterations,
+                    crate::pipeline::screen::SCREEN_TOLERANCE,
+                    100.0 * crate::pipeline::screen::SCREEN_MARGIN
+                ),
                 None => format!("{} iterations", st.iterations),
             };
             let _ = writeln!(

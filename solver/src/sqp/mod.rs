@@ -35,7 +35,9 @@ mod workspace;
 use std::time::Instant;
 
 pub use log::{IterationLog, Residuals, SqpResult, StepKind, Timing};
-pub use settings::{HessianModel, INTERIOR_ITERATIONS, Interrupt, SecondOrderCorrection, Settings};
+pub use settings::{
+    Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, SecondOrderCorrection, Settings,
+};
 
 use crate::error::SolverError;
 use crate::nlp::{Evaluation, Nlp};
@@ -175,6 +177,8 @@ pub(crate) struct Sqp<'a, P: Nlp> {
     pub(crate) run: Run,
     /// The hand-over to the interior-point finish.
     pub(crate) handover: Handover,
+    /// Whether the caller's checkpoint has been asked.
+    pub(crate) checkpoint_asked: bool,
 }
 
 impl<P: Nlp + Send> Sqp<'_, P> {
@@ -187,6 +191,9 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         for iter in first..=self.settings.max_iterations {
             if let Some(status) = self.stop_requested() {
                 return (status, iter - 1);
+            }
+            if self.checkpoint_says_stop() {
+                return (Status::Screened, iter - 1);
             }
             if self.handover == Handover::Watching
                 && termination::converging_linearly(&self.run.log, self.settings.tolerance)
@@ -263,6 +270,28 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             viol_l1,
             viol_inf,
         }
+    }
+
+    /// The caller's checkpoint, asked once: when the last iteration's KKT
+    /// residual is at or below its tolerance. Whether it stops the run.
+    fn checkpoint_says_stop(&mut self) -> bool {
+        let Some(c) = self.settings.checkpoint.as_ref() else {
+            return false;
+        };
+        let reached = self
+            .run
+            .log
+            .last()
+            .is_some_and(|e| e.kkt.is_finite() && e.kkt <= c.tolerance);
+        if self.checkpoint_asked || !reached {
+            return false;
+        }
+        self.checkpoint_asked = true;
+        let held = Instant::now();
+        let go_on = (c.go_on)(self.ev.objective / self.nlp.objective_scale());
+        // The time the caller held the run is not the run's.
+        self.run.start += held.elapsed();
+        !go_on
     }
 
     /// Log a conic iteration's entry for `step` with step length `alpha`.

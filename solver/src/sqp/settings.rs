@@ -87,6 +87,40 @@ pub struct Settings {
     /// A flag another thread (a signal handler) sets to stop the solve at
     /// the next iteration with [`crate::Status::Interrupted`].
     pub interrupt: Option<Interrupt>,
+    /// A caller's decision point: the run reports its objective once, when
+    /// its KKT residual first reaches the checkpoint's tolerance, and stops
+    /// with [`crate::Status::Screened`] if the caller says so. `None`: no
+    /// checkpoint.
+    pub checkpoint: Option<Checkpoint>,
+}
+
+/// A decision point a caller puts in a run ([`Settings::checkpoint`]): a
+/// multi-start screens its starts by their objectives part-way.
+#[derive(Clone)]
+pub struct Checkpoint {
+    /// The scaled KKT residual (as the termination test measures it) at or
+    /// below which the run asks, once.
+    pub tolerance: f64,
+    /// Called with the objective at that point (in the problem's units:
+    /// the NLP's objective scale undone); `false` stops the run. The time
+    /// it takes is not the run's: neither in its timing nor against its
+    /// `time_limit_s` (the `deadline` still holds).
+    pub go_on: Arc<dyn Fn(f64) -> bool + Send + Sync>,
+}
+
+impl std::fmt::Debug for Checkpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Checkpoint")
+            .field("tolerance", &self.tolerance)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PartialEq for Checkpoint {
+    /// Two checkpoints are equal when they share the decision.
+    fn eq(&self, other: &Self) -> bool {
+        self.tolerance == other.tolerance && Arc::ptr_eq(&self.go_on, &other.go_on)
+    }
 }
 
 /// A shared stop flag ([`Settings::interrupt`]).
@@ -200,6 +234,7 @@ impl Default for Settings {
             time_limit_s: None,
             deadline: None,
             interrupt: None,
+            checkpoint: None,
         }
     }
 }
@@ -262,6 +297,12 @@ impl Settings {
             && !(t.is_finite() && t > 0.0)
         {
             return bad("time_limit_s", "a finite budget > 0 s", t.to_string());
+        }
+        if let Some(c) = &self.checkpoint
+            && !(c.tolerance.is_finite() && c.tolerance > 0.0)
+        {
+            let got = c.tolerance.to_string();
+            return bad("checkpoint.tolerance", "a finite value > 0", got);
         }
         Ok(())
     }

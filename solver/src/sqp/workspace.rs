@@ -184,6 +184,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             } else {
                 Handover::Tried
             },
+            checkpoint_asked: false,
         }
     }
 }

@@ -419,6 +419,9 @@ impl<D: Derivatives> Nlp for Transcription<'_, D> {
         (rows, cols)
     }
 
+    fn objective_scale(&self) -> f64 {
+        self.obj_scale
+    }
     fn autoscale(&mut self, y: &[f64]) {
         Transcription::autoscale(self, y);
     }

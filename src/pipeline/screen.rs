@@ -1,0 +1,250 @@
+//! Screening of the multi-start: each start reports its objective once,
+//! when its KKT residual first reaches [`SCREEN_TOLERANCE`] (or at its end,
+//! if it gets there first), and stops there if that objective is more
+//! than [`SCREEN_MARGIN`] above another start's. Why: a start heading for
+//! a clearly worse basin (the upper basin of a gravity-gradient 180° roll,
+//! 85 % above the lower one) spends most of its iterations converging an
+//! optimum that cannot be kept.
+//!
+//! A start at its checkpoint waits until every start has reported (or
+//! ended), so the decision depends on the starts' values, never on the
+//! threads' timing: the outcome is deterministic. A waiting start gives
+//! up its thread's slot (and its SQP clock stops), and slots go to the
+//! lowest-numbered start waiting for one; a start not yet at its
+//! checkpoint is running or next in line for a slot, so every start is
+//! eventually decided.
+
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+
+use zpm_solver::Checkpoint;
+
+/// The scaled KKT residual at which a start reports its objective: on
+/// the shipped files the objective there is at most 3.9 % above the same
+/// start's converged one (never below), and a start far from the best
+/// basin reaches it in a fraction of its iterations.
+pub const SCREEN_TOLERANCE: f64 = 1e-3;
+
+/// A start whose objective at [`SCREEN_TOLERANCE`] exceeds the lowest
+/// start's by more than this share of its magnitude stops there: five
+/// times the largest gap measured on the shipped files between a start's
+/// objective there and at convergence (3.9 %, euler_axis120_gg), so only
+/// a basin clearly worse than the best is left unconverged (the shipped
+/// files' worse basins are 60 % and more above their best).
+pub const SCREEN_MARGIN: f64 = 0.2;
+
+/// What a start reported.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Report {
+    /// Not yet.
+    Pending,
+    /// Its objective (the problem's units), at the screening tolerance or
+    /// at its converged end.
+    Objective(f64),
+    /// It ended without converging: nothing to compare with.
+    Nothing,
+}
+
+/// The shared state of one multi-start's screening.
+pub struct Screen {
+    state: Mutex<State>,
+    changed: Condvar,
+    slots: usize,
+}
+
+struct State {
+    reports: Vec<Report>,
+    /// Slots in use.
+    running: usize,
+    /// Starts waiting for a slot.
+    queued: Vec<usize>,
+}
+
+impl Screen {
+    /// The screening of `starts` starts run on `slots` threads at a time.
+    pub fn new(starts: usize, slots: usize) -> Arc<Self> {
+        Arc::new(Self {
+            state: Mutex::new(State {
+                reports: vec![Report::Pending; starts],
+                running: 0,
+                queued: Vec::new(),
+            }),
+            changed: Condvar::new(),
+            slots: slots.max(1),
+        })
+    }
+
+    /// The state; a thread that panicked holding the lock left it
+    /// consistent (every update is one assignment), so it is taken as is.
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Wait for a slot: the lowest-numbered start waiting gets the next.
+    pub fn acquire(&self, i: usize) {
+        let mut st = self.lock();
+        st.queued.push(i);
+        loop {
+            let first = st.queued.iter().copied().min() == Some(i);
+            if first && st.running < self.slots {
+                break;
+            }
+            st = self
+                .changed
+                .wait(st)
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+        st.queued.retain(|&q| q != i);
+        st.running += 1;
+        self.changed.notify_all();
+    }
+
+    /// Give a slot back.
+    pub fn release(&self) {
+        let mut st = self.lock();
+        st.running = st.running.saturating_sub(1);
+        self.changed.notify_all();
+    }
+
+    /// Start `i`'s report, once: later ones are ignored (a start that
+    /// reported at the screening tolerance keeps that report).
+    pub fn report(&self, i: usize, objective: Option<f64>) {
+        let mut st = self.lock();
+        if let Some(r) = st.reports.get_mut(i)
+            && *r == Report::Pending
+        {
+            *r = objective
+                .filter(|f| f.is_finite())
+                .map_or(Report::Nothing, Report::Objective);
+        }
+        self.changed.notify_all();
+    }
+
+    /// Whether a start that reported `objective` goes on: wait until every
+    /// start has reported, then compare with the lowest objective.
+    fn goes_on(&self, objective: f64) -> bool {
+        let mut st = self.lock();
+        while st.reports.contains(&Report::Pending) {
+            st = self
+                .changed
+                .wait(st)
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+        let lowest = st
+            .reports
+            .iter()
+            .filter_map(|r| match *r {
+                Report::Objective(f) => Some(f),
+                _ => None,
+            })
+            .fold(f64::INFINITY, f64::min);
+        within_margin(objective, lowest)
+    }
+
+    /// The checkpoint of start `i`: report, give the slot back while the
+    /// earlier starts decide, take one again, go on or stop.
+    pub fn checkpoint(self: &Arc<Self>, i: usize) -> Checkpoint {
+        let screen = Arc::clone(self);
+        Checkpoint {
+            tolerance: SCREEN_TOLERANCE,
+            go_on: Arc::new(move |objective| {
+                screen.report(i, Some(objective));
+                screen.release();
+                let go = screen.goes_on(objective);
+                screen.acquire(i);
+                go
+            }),
+        }
+    }
+}
+
+/// Whether `objective` is within [`SCREEN_MARGIN`] of `lowest` (always
+/// when there is no lowest).
+fn within_margin(objective: f64, lowest: f64) -> bool {
+    !lowest.is_finite() || objective <= lowest + SCREEN_MARGIN * lowest.abs()
+}
+
+/// A start's hold on its slot and its report: on drop (the solve ended,
+/// or panicked) it reports nothing if the start had not reported, and
+/// gives the slot back.
+pub struct Hold {
+    screen: Arc<Screen>,
+    i: usize,
+}
+
+impl Hold {
+    /// Take a slot for start `i`.
+    pub fn take(screen: &Arc<Screen>, i: usize) -> Self {
+        screen.acquire(i);
+        Self {
+            screen: Arc::clone(screen),
+            i,
+        }
+    }
+}
+
+impl Drop for Hold {
+    fn drop(&mut self) {
+        self.screen.report(self.i, None);
+        self.screen.release();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_margin_is_relative_to_the_lowest() {
+        let (inside, outside) = (1.0 + 0.9 * SCREEN_MARGIN, 1.0 + 1.1 * SCREEN_MARGIN);
+        assert!(within_margin(inside, 1.0));
+        assert!(!within_margin(outside, 1.0));
+        assert!(within_margin(0.5, 1.0));
+        assert!(within_margin(7.0, f64::INFINITY));
+        // A negative lowest objective: the margin is on its magnitude.
+        assert!(within_margin(inside - 2.0, -1.0));
+        assert!(!within_margin(outside - 2.0, -1.0));
+    }
+
+    #[test]
+    fn a_start_is_compared_with_the_lowest_report() {
+        let (inside, outside) = (
+            10.0 * (1.0 + 0.9 * SCREEN_MARGIN),
+            10.0 * (1.0 + 1.1 * SCREEN_MARGIN),
+        );
+        let screen = Screen::new(3, 2);
+        screen.report(0, Some(outside));
+        screen.report(1, None);
+        screen.report(2, Some(10.0));
+        // Start 1 reported nothing; start 2 is the lowest.
+        assert!(screen.goes_on(10.0));
+        assert!(screen.goes_on(inside));
+        assert!(!screen.goes_on(outside));
+    }
+
+    #[test]
+    fn threads_decide_the_same_whatever_their_order() {
+        // Four starts on two slots, each reporting from its own thread,
+        // spawned last first: start 0 is far above start 3 and stops, as
+        // does start 2; start 1 is within the margin.
+        let objectives = [1.5, 1.0 + SCREEN_MARGIN / 2.0, 2.0, 0.99];
+        let screen = Screen::new(4, 2);
+        let decisions: Vec<bool> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..4)
+                .rev()
+                .map(|i| {
+                    let screen = Arc::clone(&screen);
+                    scope.spawn(move || {
+                        let _hold = Hold::take(&screen, i);
+                        (screen.checkpoint(i).go_on)(objectives[i])
+                    })
+                })
+                .collect();
+            let mut d: Vec<bool> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+            d.reverse();
+            d
+        });
+        assert_eq!(decisions, vec![false, true, false, true]);
+    }
+}
