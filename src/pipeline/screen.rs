@@ -3,7 +3,7 @@
 //! if it gets there first), and stops there if that objective is more
 //! than [`SCREEN_MARGIN`] above another start's. Why: a start heading for
 //! a clearly worse basin (the upper basin of a gravity-gradient 180° roll,
-//! 85 % above the lower one) spends most of its iterations converging an
+//! 83 % above the lower one) spends most of its iterations converging an
 //! optimum that cannot be kept.
 //!
 //! A start at its checkpoint waits until every start has reported (or
@@ -74,7 +74,7 @@ impl Screen {
     }
 
     /// The state; a thread that panicked holding the lock left it
-    /// consistent (every update is one assignment), so it is taken as is.
+    /// consistent (no update can panic part-way), so it is taken as is.
     fn lock(&self) -> MutexGuard<'_, State> {
         self.state
             .lock()
@@ -100,9 +100,10 @@ impl Screen {
         self.changed.notify_all();
     }
 
-    /// Give a slot back.
+    /// Give a slot back (each [`Screen::acquire`] is matched by one).
     pub fn release(&self) {
         let mut st = self.lock();
+        debug_assert!(st.running > 0, "a slot released twice");
         st.running = st.running.saturating_sub(1);
         self.changed.notify_all();
     }
@@ -143,7 +144,7 @@ impl Screen {
     }
 
     /// The checkpoint of start `i`: report, give the slot back while the
-    /// earlier starts decide, take one again, go on or stop.
+    /// other starts get to their reports, take one again, go on or stop.
     pub fn checkpoint(self: &Arc<Self>, i: usize) -> Checkpoint {
         let screen = Arc::clone(self);
         Checkpoint {

@@ -198,7 +198,8 @@ pub const START_STALL_WINDOW: usize = 50;
 
 /// The index of the best start: the lowest objective among those whose SQP
 /// converged (the earliest of those within [`SAME_OPTIMUM`] of it), else
-/// the first.
+/// the first not screened out (a screened-out start was stopped for
+/// another's sake, so the other's outcome is the solve's), else the first.
 pub fn best(solves: &[Solve]) -> usize {
     let converged = || {
         solves
@@ -210,7 +211,10 @@ pub fn best(solves: &[Solve]) -> usize {
         .map(|(_, r)| r.plan.objective_si())
         .min_by(f64::total_cmp)
     else {
-        return 0;
+        return solves
+            .iter()
+            .position(|r| r.status != SolveStatus::ScreenedOut)
+            .unwrap_or(0);
     };
     let close = SAME_OPTIMUM * lowest.abs().max(f64::MIN_POSITIVE);
     converged()

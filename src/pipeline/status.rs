@@ -33,8 +33,9 @@ pub enum SolveStatus {
     /// The user interrupted the solve.
     Interrupted,
     /// A start of the multi-start stopped part-way: at the screening
-    /// tolerance its objective was too far above an earlier start's
-    /// ([`crate::pipeline::screen`]). Never the status of a whole solve.
+    /// tolerance its objective was too far above the lowest start's
+    /// ([`crate::pipeline::screen`]). Never the status of a whole solve
+    /// (the start that beat it gives the solve its outcome).
     ScreenedOut,
 }
 

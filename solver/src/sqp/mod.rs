@@ -189,11 +189,13 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             return (Status::NumericalError, first - 1);
         }
         for iter in first..=self.settings.max_iterations {
-            if let Some(status) = self.stop_requested() {
-                return (status, iter - 1);
-            }
+            // The checkpoint first: the budget may have run out while the
+            // caller held the run there.
             if self.checkpoint_says_stop() {
                 return (Status::Screened, iter - 1);
+            }
+            if let Some(status) = self.stop_requested() {
+                return (status, iter - 1);
             }
             if self.handover == Handover::Watching
                 && termination::converging_linearly(&self.run.log, self.settings.tolerance)
@@ -273,7 +275,8 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     }
 
     /// The caller's checkpoint, asked once: when the last iteration's KKT
-    /// residual is at or below its tolerance. Whether it stops the run.
+    /// residual is at or below its tolerance, with the objective at the
+    /// point that iteration's step reached. Whether it stops the run.
     fn checkpoint_says_stop(&mut self) -> bool {
         let Some(c) = self.settings.checkpoint.as_ref() else {
             return false;
