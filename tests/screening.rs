@@ -1,14 +1,16 @@
 //! The multi-start's screening (docs/solver.md §11): a start far above
 //! the others at the screening tolerance stops there, starts within the
-//! margin are all converged, and the decisions do not depend on the
-//! threads.
+//! margin are all converged, the decisions do not depend on the
+//! threads, and a screened-out start never becomes the solve.
 
 mod common;
 use common::root;
 
+use zpm::ocp::{self, GuessKind, Sense, Units};
 use zpm::pipeline::screen::SCREEN_MARGIN;
-use zpm::pipeline::{self, SolveStatus};
+use zpm::pipeline::{self, SolveStatus, starts};
 use zpm::problem::Problem;
+use zpm_solver::Mesh;
 
 /// `name`'s starts on its first mesh only (no refinement).
 fn first_mesh(name: &str) -> Problem {
@@ -58,4 +60,32 @@ fn screening_does_not_depend_on_the_threads() {
             .collect()
     };
     assert_eq!(key(&one), key(&two));
+}
+
+/// With no converged start the solve takes the first start not screened
+/// out (the one whose outcome stopped the others), so `screened-out` is
+/// never a whole solve's status; a converged start wins over any.
+#[test]
+fn a_screened_out_start_is_never_the_solve() {
+    let p = first_mesh("yaw90");
+    let settings = ocp::settings(&p, false);
+    let g = ocp::guess(&p, &Units::of(&p), GuessKind::LinearMrp, Sense::Direct);
+    let mesh = Mesh::equal_segments(vec![5; 4]);
+    let s = pipeline::run_from(&p, Some(mesh), Sense::Direct, g, &settings).unwrap();
+    let with = |status| pipeline::Solve {
+        status,
+        ..s.clone()
+    };
+    let interrupted = [
+        with(SolveStatus::ScreenedOut),
+        with(SolveStatus::Interrupted),
+        with(SolveStatus::ScreenedOut),
+    ];
+    assert_eq!(starts::best(&interrupted), 1);
+    let converged = [
+        with(SolveStatus::ScreenedOut),
+        with(SolveStatus::Stalled),
+        with(SolveStatus::Converged),
+    ];
+    assert_eq!(starts::best(&converged), 2);
 }
