@@ -85,4 +85,4 @@ pub use sqp::{
     SecondOrderCorrection, Settings, SqpResult, StepKind, Timing, solve as solve_nlp,
 };
 pub use status::Status;
-pub use transcription::Transcription;
+pub use transcription::{Transcription, unit_random};

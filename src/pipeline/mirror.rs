@@ -16,7 +16,7 @@
 //! pseudo-random points about it. A problem that is not symmetric fails it
 //! where a term breaks the symmetry; the start is then solved as usual.
 
-use zpm_solver::{Guess, Mesh, Nlp, Transcription};
+use zpm_solver::{Guess, Mesh, Nlp, Transcription, unit_random};
 
 use crate::ocp::{self, GuessKind, Sense};
 use crate::problem::Problem;
@@ -59,7 +59,7 @@ pub fn is_mirror(p: &Problem, mesh: &Mesh, kind: GuessKind) -> bool {
         if !all_agree(&mirrored(&y_d), &y_r) || !bounds_agree(&tr_d, &tr_r, &s) {
             return false;
         }
-        let mut rng = Lcg(0x5eed_1234_abcd_ef01);
+        let mut rng = 0x5eed_1234_abcd_ef01_u64;
         (0..=PROBES).all(|k| {
             let y: Vec<f64> = y_d
                 .iter()
@@ -67,7 +67,8 @@ pub fn is_mirror(p: &Problem, mesh: &Mesh, kind: GuessKind) -> bool {
                     if k == 0 {
                         *v
                     } else {
-                        v + PROBE_SIZE * rng.symmetric() * v.abs().max(1.0)
+                        let symmetric = 2.0 * unit_random(&mut rng) - 1.0;
+                        v + PROBE_SIZE * symmetric * v.abs().max(1.0)
                     }
                 })
                 .collect();
@@ -172,21 +173,4 @@ fn all_agree(a: &[f64], b: &[f64]) -> bool {
 /// Whether `a` and `b` agree to [`AGREE`] relative to `max(1, |a|, |b|)`.
 fn agree(a: f64, b: f64) -> bool {
     (a - b).abs() <= AGREE * a.abs().max(b.abs()).max(1.0)
-}
-
-/// A fixed-seed linear congruential generator (Knuth's MMIX constants):
-/// the probes are the same on every run, so the test is deterministic.
-struct Lcg(u64);
-
-impl Lcg {
-    /// A value in `[−1, 1)`.
-    fn symmetric(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        // The top 53 bits as a fraction in [0, 1).
-        let unit = (self.0 >> 11) as f64 / (1u64 << 53) as f64;
-        2.0 * unit - 1.0
-    }
 }

@@ -114,9 +114,9 @@ fn solve_start(
 
 /// Solve every start on `mesh` but the mirror images `mirror_of` names,
 /// on up to `threads` threads, screened ([`screen`](crate::pipeline::screen)):
-/// a start far above another at the screening tolerance stops there. Each solve and each
-/// screening decision is deterministic, so the results do not depend on
-/// the scheduling. The solves in start order, a mirror image's the solve
+/// a start far above another at the screening tolerance stops there.
+/// Each solve and each screening decision is deterministic, so the
+/// results do not depend on the scheduling. The solves in start order, a mirror image's the solve
 /// of the start it mirrors with no time.
 ///
 /// # Errors
@@ -138,7 +138,7 @@ pub fn solve_all(
         .collect();
     // The screening numbers the solved starts 0, 1, … in start order.
     let screen = Screen::new(solved.len(), threads);
-    let results: Vec<Option<Result<Solve, SolverError>>> = std::thread::scope(|scope| {
+    let results: Vec<Result<Solve, SolverError>> = std::thread::scope(|scope| {
         let handles: Vec<_> = solved
             .iter()
             .enumerate()
@@ -159,28 +159,28 @@ pub fn solve_all(
             .collect();
         handles
             .into_iter()
-            .map(|h| match h.join() {
-                Ok(r) => Some(r),
-                Err(panic) => std::panic::resume_unwind(panic),
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
             })
             .collect()
     });
-    let mut by_start: Vec<Option<Result<Solve, SolverError>>> =
-        (0..starts.len()).map(|_| None).collect();
-    for (k, r) in results.into_iter().enumerate() {
-        by_start[solved[k]] = r;
-    }
+    // The solved starts' results in start order, the mirrors between them.
+    let mut results = results.into_iter();
     let mut solves: Vec<Solve> = Vec::with_capacity(starts.len());
-    for (j, slot) in by_start.into_iter().enumerate() {
+    for j in 0..starts.len() {
         let solve = match mirror_of.get(j).copied().flatten() {
             // Invariant: a mirror names an earlier start, solved above.
             Some(i) if i < j => Solve {
                 time_s: 0.0,
                 ..solves[i].clone()
             },
-            _ => slot.unwrap_or(Err(SolverError::InvalidProblem {
+            Some(_) => Err(SolverError::InvalidProblem {
+                what: "a mirror image of a later start".into(),
+            })?,
+            None => results.next().ok_or_else(|| SolverError::InvalidProblem {
                 what: "a start was not solved".into(),
-            }))?,
+            })??,
         };
         solves.push(solve);
     }

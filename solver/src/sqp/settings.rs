@@ -103,9 +103,8 @@ pub struct Checkpoint {
     pub tolerance: f64,
     /// Called with the objective at that point (in the units of the
     /// problem's own objective: the NLP's objective scale undone); `false`
-    /// stops the run. The time
-    /// it takes is not the run's: neither in its timing nor against its
-    /// `time_limit_s` (the `deadline` still holds).
+    /// stops the run. The time it takes is not the run's: neither in its
+    /// timing nor against its `time_limit_s` (the `deadline` still holds).
     pub go_on: Arc<dyn Fn(f64) -> bool + Send + Sync>,
 }
 

@@ -25,7 +25,7 @@ use crate::mesh::Mesh;
 use crate::nlp::{ConeInstance, Evaluation, Nlp, NlpDims};
 use crate::problem::{Derivatives, Dims, Guess, Ocp};
 
-pub(crate) use structure::unit_random;
+pub use structure::unit_random;
 
 /// One segment's data.
 #[derive(Debug, Clone)]

@@ -4,8 +4,10 @@
 use crate::problem::{Derivatives, Dims, Ocp};
 
 /// The next number in [0, 1) of a deterministic linear congruential
-/// sequence (structure probes, the Newton step's null-direction search).
-pub(crate) fn unit_random(state: &mut u64) -> f64 {
+/// sequence (Knuth's MMIX constants; structure probes, the Newton step's
+/// null-direction search, callers' fixed probes): the same numbers on
+/// every run.
+pub fn unit_random(state: &mut u64) -> f64 {
     *state = state
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
