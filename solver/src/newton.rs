@@ -108,9 +108,9 @@ pub(crate) enum NewtonFailure {
     /// reduced Hessian is not positive definite on this active set), or the
     /// result is not finite or not accurate.
     Indefinite,
-    /// These positions of `held` got negative multipliers: the active set
-    /// holds rows or cones the solution does not.
-    NegativeMultipliers(Vec<usize>),
+    /// These positions of `held` got these negative multipliers: the
+    /// active set holds rows or cones the solution does not.
+    NegativeMultipliers(Vec<(usize, f64)>),
 }
 
 /// The augmented KKT pattern over all cones and its symbolic factorisation,
@@ -342,7 +342,12 @@ impl NewtonSolver {
             nonnegative_along_null_direction(st, &values, &held_rows, n, &rhs, budget, &mut x);
         }
         let mu_new: Vec<f64> = held_rows.iter().map(|&r| x[r]).collect();
-        let negative: Vec<usize> = (0..mu_new.len()).filter(|&j| mu_new[j] < 0.0).collect();
+        let negative: Vec<(usize, f64)> = mu_new
+            .iter()
+            .enumerate()
+            .filter(|p| *p.1 < 0.0)
+            .map(|(j, &m)| (j, m))
+            .collect();
         if !negative.is_empty() {
             return Err(NewtonFailure::NegativeMultipliers(negative));
         }

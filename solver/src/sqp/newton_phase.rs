@@ -29,8 +29,19 @@ const NEWTON_CORRECTIONS: usize = 3;
 const NEWTON_STALL_SHARE: f64 = 0.5;
 
 /// Newton steps computed per attempt, at most, while the held set changes
-/// (items with negative multipliers released, violated ones added).
-const ACTIVE_SET_ROUNDS: usize = 6;
+/// (items with negative multipliers released, violated ones added); an
+/// attempt also ends when a held set comes back.
+const ACTIVE_SET_ROUNDS: usize = 12;
+
+/// Once a released item has come back (the step violated it), only the
+/// items whose multipliers are at most this share of the most negative
+/// one are released in each later round. Reason: where the held cones are
+/// linearly dependent (the peak held along an arc) the least-norm
+/// multipliers spread the negative part over neighbours the solution
+/// holds; releasing them all drops those too, the next step violates them,
+/// and the set cycles (pitch90_gg's refined meshes: 21 released, 18 added
+/// back, until the rounds ran out).
+const CAUTIOUS_RELEASE: f64 = 0.25;
 
 /// What a Newton attempt left for the iteration.
 pub(crate) enum NewtonPhase {
@@ -209,15 +220,22 @@ fn newton_iteration<P: Nlp>(
     let (ev, y) = (point.ev, point.y);
     // An active-set iteration on the held items: those whose multipliers
     // come out negative are released (the weakly held ones at the ends of
-    // an arc), those the step would violate are added, and the step is
-    // recomputed; the last step computed is taken when the rounds run out.
+    // an arc; once a released item came back, only the clearly negative
+    // ones), those the step would violate are added, and the step is
+    // recomputed; the last step computed is taken when the rounds run out
+    // or a held set comes back.
     let mut held = held.to_vec();
     let mut mu = mu.to_vec();
     let mut last = None;
+    let mut seen = vec![held.clone()];
+    let mut released: Vec<usize> = Vec::new();
+    let mut cautious = false;
     for _ in 0..ACTIVE_SET_ROUNDS {
         match newton.step(nlp, ev, y, point.lambda, &held, &mu) {
             Err(NewtonFailure::NegativeMultipliers(negative)) => {
-                let keep = |i: &usize| !negative.contains(i);
+                let release = releases(&negative, cautious);
+                let keep = |i: &usize| !release.contains(i);
+                released.extend(release.iter().map(|&i| held[i]));
                 mu = (0..held.len()).filter(keep).map(|i| mu[i]).collect();
                 held = (0..held.len()).filter(keep).map(|i| held[i]).collect();
             }
@@ -231,12 +249,18 @@ fn newton_iteration<P: Nlp>(
                 if added.is_empty() {
                     break;
                 }
+                cautious |= added.iter().any(|c| released.contains(c));
                 pairs.extend(added.iter().map(|&c| (c, 0.0)));
                 pairs.sort_by_key(|&(c, _)| c);
                 held = pairs.iter().map(|&(c, _)| c).collect();
                 mu = pairs.iter().map(|&(_, m)| m).collect();
             }
         }
+        // A held set seen before would repeat the rounds since then.
+        if seen.contains(&held) {
+            break;
+        }
+        seen.push(held.clone());
     }
     let (step, held) = last?;
     // The penalty this step's multipliers ask for, kept only if the step is
@@ -269,6 +293,20 @@ fn newton_iteration<P: Nlp>(
     };
     *penalty = merit;
     Some((reached, step, held))
+}
+
+/// The positions of `held` to release from those with negative
+/// multipliers (`(position, multiplier)`): all of them, or when
+/// `cautious` only those at most [`CAUTIOUS_RELEASE`] times the most
+/// negative.
+fn releases(negative: &[(usize, f64)], cautious: bool) -> Vec<usize> {
+    let worst = negative.iter().fold(0.0_f64, |a, p| a.min(p.1));
+    let share = if cautious { CAUTIOUS_RELEASE } else { 0.0 };
+    negative
+        .iter()
+        .filter(|p| p.1 <= share * worst)
+        .map(|p| p.0)
+        .collect()
 }
 
 /// Up to [`NEWTON_CORRECTIONS`] least-squares corrections from `trial`
@@ -374,7 +412,18 @@ fn violated_items<P: Nlp>(
 
 #[cfg(test)]
 mod tests {
-    use super::newton_stalled;
+    use super::{CAUTIOUS_RELEASE, newton_stalled, releases};
+
+    /// Every negative multiplier is released at first; once a released
+    /// item came back, only the clearly negative ones.
+    #[test]
+    fn a_cautious_round_releases_only_the_clearly_negative_items() {
+        let negative = [(2, -1e-3), (5, -4e-2), (7, -1e-2), (9, -9e-3)];
+        assert_eq!(releases(&negative, false), vec![2, 5, 7, 9]);
+        assert_eq!(releases(&negative, true), vec![5, 7]);
+        let at_share = [(1, -1.0), (3, -CAUTIOUS_RELEASE)];
+        assert_eq!(releases(&at_share, true), vec![1, 3]);
+    }
 
     /// A Newton step has stalled only when the violation it leaves is
     /// above the tolerance, mostly on cones it did not hold, and no
