@@ -13,6 +13,14 @@ use crate::sqp::subproblem::Subproblem;
 use crate::sqp::{Flow, SecondOrderCorrection, Sqp, Start, diagonal};
 use crate::status::Status;
 
+/// The corrected subproblem is tried only once the last subproblem's KKT
+/// residual is at most this. Reason: farther out a rejected full step is
+/// the model's fault, not the constraints' curvature (the Maratos effect):
+/// on the 14 problem files 10 of its 77 tries there were accepted, at
+/// 740 interior-point iterations, and without them the iterations to the
+/// answers fell from 827 to 821.
+const CORRECTED_SUBPROBLEM_KKT: f64 = 1e-2;
+
 /// An accepted point and what the damping needs to know about the search.
 pub(crate) struct Found {
     /// The new point.
@@ -105,7 +113,8 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     /// A second-order correction of the rejected full step that the merit
     /// accepts (`judge`: the merit, the test and its target): the
     /// least-squares one, then the corrected subproblem (re-linearised at
-    /// `y + d`, the Jacobian at `y`), as the settings allow; with the
+    /// `y + d`, the Jacobian at `y`; only near a solution,
+    /// [`CORRECTED_SUBPROBLEM_KKT`]), as the settings allow; with the
     /// interior-point iterations the latter took.
     fn corrected_point(
         &mut self,
@@ -137,7 +146,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
                 }
             }
         }
-        if soc == SecondOrderCorrection::Off {
+        if soc == SecondOrderCorrection::Off || self.st.last_kkt > CORRECTED_SUBPROBLEM_KKT {
             return (None, 0);
         }
         let mcon = self.nlp.dims().rows();
