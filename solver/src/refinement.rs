@@ -23,7 +23,8 @@
 //! the tolerance by `P = ⌈log_N(e/ε)⌉`, or splits it into
 //! `max(⌈(N + P)/N_min⌉, 2)` segments of `N_min` points when `N + P`
 //! would exceed `N_max`; a segment whose cones or inequalities bulge past
-//! their bounds by more than the excess tolerance is split in two. Why both: the degree
+//! their bounds by more than the excess tolerance is split in two where
+//! the bulge is largest (at least [`SPLIT_MARGIN`] from either end). Why both: the degree
 //! rise converges spectrally where the solution is smooth, the split
 //! isolates the kinks and transients where it is not.
 
@@ -75,6 +76,9 @@ pub struct SegmentError {
     /// The largest excess between the nodes of the cones (relative) and
     /// of the path inequalities (0 when every one holds).
     pub excess: f64,
+    /// Where in the segment the largest excess is, as a fraction of its
+    /// length (0.5 when there is none).
+    pub excess_at: f64,
 }
 
 /// What [`next_mesh`] decided.
@@ -89,6 +93,14 @@ pub enum MeshDecision {
     Budget(Mesh),
 }
 
+/// A segment that bulges is split at its largest excess, kept at least
+/// this fraction of the segment from either end. Reason: the bulge sits
+/// where the peak arc begins or ends, often near a segment's end; the
+/// break there is a state point, while halving left it in the shorter half
+/// and took one mesh per halving (pitch180_gg: 4.3e-2, 2.2e-2, 1.1e-2);
+/// the margin keeps slivers out of the mesh.
+const SPLIT_MARGIN: f64 = 0.2;
+
 /// Dense points per segment degree for the check between the nodes.
 const SAMPLES_PER_DEGREE: usize = 8;
 
@@ -96,10 +108,15 @@ const SAMPLES_PER_DEGREE: usize = 8;
 /// segment of `sol`.
 pub fn estimate<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution) -> Vec<SegmentError> {
     (0..sol.segments.len())
-        .map(|s| SegmentError {
-            degree: sol.segments[s].nodes.len(),
-            error: collocation_error(ocp, sol, s),
-            excess: cone_excess(ocp, sol, s).max(path_excess(ocp, sol, s)),
+        .map(|s| {
+            let (cone, path) = (cone_excess(ocp, sol, s), path_excess(ocp, sol, s));
+            let (excess, excess_at) = if cone.0 >= path.0 { cone } else { path };
+            SegmentError {
+                degree: sol.segments[s].nodes.len(),
+                error: collocation_error(ocp, sol, s),
+                excess,
+                excess_at: if excess > 0.0 { excess_at } else { 0.5 },
+            }
         })
         .collect()
 }
@@ -169,8 +186,9 @@ fn integrate_interpolant(points: &[f64], bary: &[f64], f: &[Vec<f64>], upper: f6
 }
 
 /// The largest relative excess `(‖v‖ − t)/|t|` over a dense grid of
-/// segment `s` of the cones without control terms (0 when none bulges).
-fn cone_excess<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution, s: usize) -> f64 {
+/// segment `s` of the cones without control terms (0 when none bulges),
+/// and where it is (a fraction of the segment).
+fn cone_excess<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution, s: usize) -> (f64, f64) {
     let d = ocp.dims();
     let state_only: Vec<_> = ocp
         .cones
@@ -182,11 +200,11 @@ fn cone_excess<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution, s: usize) -> f64 {
         })
         .collect();
     if state_only.is_empty() {
-        return 0.0;
+        return (0.0, 0.5);
     }
     let seg = &sol.segments[s];
     let samples = SAMPLES_PER_DEGREE * seg.nodes.len() + 1;
-    let mut worst: f64 = 0.0;
+    let mut worst = (0.0, 0.5);
     for k in 0..=samples {
         let t = seg.t_start + seg.h * k as f64 / samples as f64;
         let mut z = sol.state_in(s, t);
@@ -201,30 +219,36 @@ fn cone_excess<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution, s: usize) -> f64 {
                 .sum::<f64>()
                 .sqrt();
             let excess = (norm - bound).max(0.0) / bound.abs().max(1e-12);
-            worst = worst.max(excess);
+            if excess > worst.0 {
+                worst = (excess, k as f64 / samples as f64);
+            }
         }
     }
     worst
 }
 
 /// The largest path-inequality value `g > 0` over a dense grid of segment
-/// `s`, on the state and control polynomials (0 when every one holds).
-fn path_excess<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution, s: usize) -> f64 {
+/// `s`, on the state and control polynomials (0 when every one holds),
+/// and where it is (a fraction of the segment).
+fn path_excess<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution, s: usize) -> (f64, f64) {
     let d = ocp.dims();
     if d.ng == 0 {
-        return 0.0;
+        return (0.0, 0.5);
     }
     let seg = &sol.segments[s];
     let samples = SAMPLES_PER_DEGREE * seg.nodes.len() + 1;
     let mut out = vec![0.0; d.node_outputs()];
-    let mut worst: f64 = 0.0;
+    let mut worst = (0.0, 0.5);
     for k in 0..=samples {
         let t = seg.t_start + seg.h * k as f64 / samples as f64;
         let mut z = sol.state_in(s, t);
         z.extend(sol.control_in(s, t));
         z.extend_from_slice(&sol.params);
         ocp.functions.node(t, &z, &mut out);
-        worst = out[d.nx + 1..].iter().fold(worst, |w, &g| w.max(g));
+        let g = out[d.nx + 1..].iter().fold(0.0_f64, |w, &g| w.max(g));
+        if g > worst.0 {
+            worst = (g, k as f64 / samples as f64);
+        }
     }
     worst
 }
@@ -251,15 +275,18 @@ pub fn next_mesh(mesh: &Mesh, errors: &[SegmentError], s: &PhSettings) -> MeshDe
                 degree = s.min_degree;
             }
         }
+        let mut cuts: Vec<f64> = (1..pieces).map(|k| k as f64 / pieces as f64).collect();
         if e.excess > s.excess_tolerance && pieces == 1 {
-            pieces = 2;
             degree = degree.max(s.min_degree);
+            cuts = vec![e.excess_at.clamp(SPLIT_MARGIN, 1.0 - SPLIT_MARGIN)];
         }
-        changed |= pieces > 1 || degree != n;
-        for k in 1..=pieces {
-            breaks.push(a + (b - a) * k as f64 / pieces as f64);
+        changed |= !cuts.is_empty() || degree != n;
+        for &c in &cuts {
+            breaks.push(a + (b - a) * c);
             nodes.push(degree);
         }
+        breaks.push(b);
+        nodes.push(degree);
     }
     if !changed {
         return MeshDecision::Converged;
@@ -281,6 +308,7 @@ mod tests {
             degree,
             error,
             excess,
+            excess_at: 0.5,
         }
     }
 
@@ -316,6 +344,24 @@ mod tests {
         match next_mesh(&mesh, &bulge, &s) {
             MeshDecision::Refine(m) => assert_eq!(m.nodes, vec![5, 5, 5, 5]),
             other => panic!("{other:?}"),
+        }
+        // It is split where it bulges most, at least SPLIT_MARGIN from an end.
+        for (at, cut) in [(0.3, 0.3), (0.02, SPLIT_MARGIN), (0.97, 1.0 - SPLIT_MARGIN)] {
+            let near = [
+                err(5, 1e-7, 0.0),
+                SegmentError {
+                    excess_at: at,
+                    ..err(5, 1e-7, 2e-3)
+                },
+                err(5, 1e-7, 0.0),
+            ];
+            match next_mesh(&mesh, &near, &s) {
+                MeshDecision::Refine(m) => {
+                    let want = (1.0 + cut) / 3.0;
+                    assert!((m.breaks[2] - want).abs() < 1e-15, "{at}: {:?}", m.breaks);
+                }
+                other => panic!("{other:?}"),
+            }
         }
         // Past the node budget: the mesh that would have been.
         let tight = PhSettings { max_nodes: 16, ..s };
