@@ -96,9 +96,9 @@ pub enum MeshDecision {
 /// A segment that bulges is split at its largest excess, kept at least
 /// this fraction of the segment from either end. Reason: the bulge sits
 /// where the peak arc begins or ends, often near a segment's end; the
-/// break there is a state point, while halving left it in the shorter half
-/// and took one mesh per halving (pitch180_gg: 4.3e-2, 2.2e-2, 1.1e-2);
-/// the margin keeps slivers out of the mesh.
+/// break there is a state point, where a split at the middle leaves the
+/// bulge in the shorter half for the next mesh (docs/solver.md §10); the
+/// margin keeps slivers out of the mesh.
 const SPLIT_MARGIN: f64 = 0.2;
 
 /// Dense points per segment degree for the check between the nodes.

@@ -15,10 +15,9 @@ use crate::status::Status;
 
 /// The corrected subproblem is tried only once the last subproblem's KKT
 /// residual is at most this. Reason: farther out a rejected full step is
-/// the model's fault, not the constraints' curvature (the Maratos effect):
-/// on the 14 problem files 10 of its 77 tries there were accepted, at
-/// 740 interior-point iterations, and without them the iterations to the
-/// answers fell from 827 to 821.
+/// the model's fault, not the constraints' curvature (the Maratos effect),
+/// and the correction, which costs a subproblem, is seldom accepted there
+/// (docs/solver.md §4).
 const CORRECTED_SUBPROBLEM_KKT: f64 = 1e-2;
 
 /// An accepted point and what the damping needs to know about the search.

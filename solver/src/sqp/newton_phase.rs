@@ -39,8 +39,7 @@ const ACTIVE_SET_ROUNDS: usize = 12;
 /// linearly dependent (the peak held along an arc) the least-norm
 /// multipliers spread the negative part over neighbours the solution
 /// holds; releasing them all drops those too, the next step violates them,
-/// and the set cycles (pitch90_gg's refined meshes: 21 released, 18 added
-/// back, until the rounds ran out).
+/// and the set cycles until the rounds run out (docs/solver.md §5).
 const CAUTIOUS_RELEASE: f64 = 0.25;
 
 /// What a Newton attempt left for the iteration.
