@@ -115,7 +115,7 @@ pub fn estimate<D: Derivatives>(ocp: &Ocp<D>, sol: &Solution) -> Vec<SegmentErro
                 degree: sol.segments[s].nodes.len(),
                 error: collocation_error(ocp, sol, s),
                 excess,
-                excess_at: if excess > 0.0 { excess_at } else { 0.5 },
+                excess_at,
             }
         })
         .collect()
@@ -276,7 +276,7 @@ pub fn next_mesh(mesh: &Mesh, errors: &[SegmentError], s: &PhSettings) -> MeshDe
             }
         }
         let mut cuts: Vec<f64> = (1..pieces).map(|k| k as f64 / pieces as f64).collect();
-        if e.excess > s.excess_tolerance && pieces == 1 {
+        if e.excess > s.excess_tolerance && cuts.is_empty() {
             degree = degree.max(s.min_degree);
             cuts = vec![e.excess_at.clamp(SPLIT_MARGIN, 1.0 - SPLIT_MARGIN)];
         }
