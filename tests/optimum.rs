@@ -7,6 +7,7 @@
 mod common;
 use common::root;
 
+use zpm::ocp::{self, GuessKind, Sense, Units};
 use zpm::pipeline::{self, SolveStatus};
 use zpm::problem::Problem;
 
@@ -65,6 +66,59 @@ fn roll180_gg_reaches_the_lower_basin() {
         eigen.peak_nodes_nms > 1500.0,
         "the upper basin moved: {eigen:?}"
     );
+}
+
+/// The early turn is at the target attitude from half the time on, the
+/// late turn at the initial attitude until then, and both end at the
+/// target; each holds the LVLH frame (rate about the orbit normal only,
+/// the orbit rate) where it does not turn.
+#[test]
+fn the_early_and_late_turns_hold_where_they_do_not_turn() {
+    let p = Problem::load(&root().join("problems/roll90_gg.json")).unwrap();
+    let units = Units::of(&p);
+    let t_end = p.maneuver.duration_s / units.time_s();
+    let sigma = |x: &[f64]| nalgebra::Vector3::new(x[0], x[1], x[2]);
+    let held = |x: &[f64], at: nalgebra::Vector3<f64>| {
+        let w = zpm::model::orbit_frame_rate(&at, 1.0);
+        (sigma(x) - at).norm() < 1e-12 && (0..3).all(|k| (x[3 + k] - w[k]).abs() < 1e-12)
+    };
+    let (s0, sf) = (p.maneuver.sigma0, p.maneuver.sigma_f);
+    let early = ocp::guess(&p, &units, GuessKind::EarlyEigenAxis, Sense::Direct);
+    let late = ocp::guess(&p, &units, GuessKind::LateEigenAxis, Sense::Direct);
+    for s in [0.5, 0.75, 1.0] {
+        assert!(held(&(early.state)(s * t_end), sf), "early at {s}");
+    }
+    for s in [0.0, 0.25, 0.5] {
+        assert!(held(&(late.state)(s * t_end), s0), "late at {s}");
+    }
+    assert!(held(&(late.state)(t_end), sf));
+    // Turning in between: the early turn is half-way at a quarter of the
+    // time (the smoothstep's midpoint), off both ends.
+    let mid = sigma(&(early.state)(0.25 * t_end));
+    assert!((mid - s0).norm() > 0.1 && (mid - sf).norm() > 0.1, "{mid}");
+}
+
+/// pitch 90° and roll 90° with gravity gradient: the smooth eigen-axis
+/// start ends in a basin whose objective is more than 15 % above the one
+/// the early-turn start reaches (pitch90_gg 2.54·10³ against 1.72·10³,
+/// roll90_gg 1.60·10³ against 1.37·10³ on the first mesh; IPOPT from
+/// either start reaches no lower, bench/peer). The default starts must
+/// keep the lower one.
+#[test]
+fn the_early_turn_basin_is_found_with_gravity_gradient() {
+    for name in ["pitch90_gg", "roll90_gg"] {
+        let mut p = Problem::load(&root().join(format!("problems/{name}.json"))).unwrap();
+        p.refine = false;
+        let r = pipeline::run(p, None, false).unwrap();
+        let chosen = r.starts.iter().find(|s| s.chosen).unwrap();
+        assert_eq!(chosen.start.guess, GuessKind::EarlyEigenAxis, "{name}");
+        assert!(chosen.status.sqp_converged(), "{name}: {chosen:?}");
+        let eigen = &r.starts[0];
+        assert!(
+            eigen.objective > 1.15 * chosen.objective,
+            "{name}: the basins moved: {eigen:?} against {chosen:?}"
+        );
+    }
 }
 
 /// Every problem file (the study of the table): mesh-converged to

@@ -24,6 +24,17 @@ pub enum GuessKind {
     LinearEigenAxis,
     /// Eigen-axis attitude profile, but LVLH-hold rates (no maneuver rate).
     HoldRates,
+    /// The smooth eigen-axis rotation done in the first half of the time,
+    /// then the target attitude held (a gravity-gradient start). Why: the
+    /// gravity gradient makes the problem's local optima differ in when
+    /// the station turns (some reach the target region early and use the
+    /// torque there, overshooting and coming back), and a start spread
+    /// over the whole time finds only the basins of the middle.
+    EarlyEigenAxis,
+    /// The initial attitude held for the first half of the time, then the
+    /// smooth eigen-axis rotation (the time mirror of
+    /// [`GuessKind::EarlyEigenAxis`], for the same reason).
+    LateEigenAxis,
     /// MRPs linear in time from `σ₀` to the target, with the rates that
     /// make the MRP kinematics hold.
     LinearMrp,
@@ -53,6 +64,11 @@ pub enum Sense {
     Reverse,
 }
 
+/// The fraction of the duration at which [`GuessKind::EarlyEigenAxis`]
+/// ends its turn and [`GuessKind::LateEigenAxis`] begins its own: half, so
+/// that the hold lasts as long as the turn.
+pub const HALF_TIME: f64 = 0.5;
+
 /// `|σ_f|` within this of 1 makes a turn of 180°, with two senses.
 pub const HALF_TURN_TOLERANCE: f64 = 1e-9;
 
@@ -81,8 +97,10 @@ pub fn default_guess(p: &Problem, units: &Units) -> Guess {
 ///
 /// The eigen-axis guesses are `σ(s) = MRP(R(e, Φ' f(s)) C(σ₀))` with
 /// `Φ' = Φ` (direct) or `Φ − 2π` (reverse) and `f` a smoothstep or linear
-/// profile of `s = t/T`, the rate the LVLH hold plus the eigen-axis rate
-/// (or the hold alone for [`GuessKind::HoldRates`]); zero control, the
+/// profile of `s = t/T` (over `s ≤` [`HALF_TIME`] for
+/// [`GuessKind::EarlyEigenAxis`], over `s ≥` it for
+/// [`GuessKind::LateEigenAxis`]), the rate the LVLH hold plus the
+/// eigen-axis rate (or the hold alone for [`GuessKind::HoldRates`]); zero control, the
 /// initial momentum held, `p̄` its norm.
 pub fn guess(p: &Problem, units: &Units, kind: GuessKind, sense: Sense) -> Guess {
     let t_end = p.maneuver.duration_s / units.time_s();
@@ -113,9 +131,18 @@ fn eigen_axis(
         Sense::Reverse => m.angle_rad - std::f64::consts::TAU,
     };
     let c0 = model::dcm(&m.sigma0);
+    // The turn's window [a, b] of s = t/T: the smoothstep over it.
+    let (a, b) = match kind {
+        GuessKind::EarlyEigenAxis => (0.0, HALF_TIME),
+        GuessKind::LateEigenAxis => (HALF_TIME, 1.0),
+        _ => (0.0, 1.0),
+    };
     let profile = move |s: f64| match kind {
         GuessKind::LinearEigenAxis => (s, 1.0),
-        _ => (s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)),
+        _ => {
+            let u = ((s - a) / (b - a)).clamp(0.0, 1.0);
+            (u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / (b - a))
+        }
     };
     let axis = m.axis;
     Box::new(move |t: f64| {
@@ -174,38 +201,55 @@ pub struct Start {
 }
 
 /// The deterministic list of starts for `p`, most promising first: the
-/// smooth eigen-axis rotation, linear MRPs, the other sense of a 180°
-/// turn, the torque-free optimum of a gravity-gradient problem, then the
+/// smooth eigen-axis rotation, the early turn of a gravity-gradient
+/// problem, linear MRPs, the other sense of a 180° turn, a
+/// gravity-gradient problem's torque-free optimum and late turn, the
+/// other sense of linear MRPs and of the early and late turns, then the
 /// other analytic guesses. A solve uses the first `solver.starts`.
 pub fn starts(p: &Problem) -> Vec<Start> {
     let two = has_two_senses(p);
-    let mut v = vec![
-        Start {
-            guess: GuessKind::SmoothEigenAxis,
+    let gg = p.gravity_gradient;
+    let mut v = vec![Start {
+        guess: GuessKind::SmoothEigenAxis,
+        sense: Sense::Direct,
+    }];
+    if gg {
+        v.push(Start {
+            guess: GuessKind::EarlyEigenAxis,
             sense: Sense::Direct,
-        },
-        Start {
-            guess: GuessKind::LinearMrp,
-            sense: Sense::Direct,
-        },
-    ];
+        });
+    }
+    v.push(Start {
+        guess: GuessKind::LinearMrp,
+        sense: Sense::Direct,
+    });
     if two {
         v.push(Start {
             guess: GuessKind::SmoothEigenAxis,
             sense: Sense::Reverse,
         });
     }
-    if p.gravity_gradient {
-        v.push(Start {
-            guess: GuessKind::TorqueFree,
-            sense: Sense::Direct,
-        });
+    if gg {
+        for guess in [GuessKind::TorqueFree, GuessKind::LateEigenAxis] {
+            v.push(Start {
+                guess,
+                sense: Sense::Direct,
+            });
+        }
     }
     if two {
         v.push(Start {
             guess: GuessKind::LinearMrp,
             sense: Sense::Reverse,
         });
+    }
+    if two && gg {
+        for guess in [GuessKind::EarlyEigenAxis, GuessKind::LateEigenAxis] {
+            v.push(Start {
+                guess,
+                sense: Sense::Reverse,
+            });
+        }
     }
     for guess in [GuessKind::LinearEigenAxis, GuessKind::HoldRates] {
         v.push(Start {

@@ -51,9 +51,9 @@ pub const MAX_NODES_PER_FIRST_MESH: usize = 10;
 /// Largest `transcription.max_nodes`: beyond it a solve takes minutes.
 pub const MAX_NODES_LIMIT: usize = 2000;
 /// Default `solver.starts`.
-pub const DEFAULT_STARTS: usize = 4;
+pub const DEFAULT_STARTS: usize = 6;
 /// Largest `solver.starts`: the number of distinct starts.
-pub const MAX_STARTS: usize = 7;
+pub const MAX_STARTS: usize = 11;
 /// Largest deviation of a quaternion's norm from 1 that is normalised
 /// rather than refused.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;

@@ -430,7 +430,7 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
     /// How many of the multi-start guesses to solve on the first mesh
-    /// (`zpm::ocp::starts`), in [1, 7]; default 4. The best converged one
+    /// (`zpm::ocp::starts`), in [1, 11]; default 6. The best converged one
     /// is refined.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub starts: Option<usize>,

@@ -58,8 +58,10 @@ use system::{Assembly, Item, Layout, assemble, item_gradients, items_values, sol
 pub(crate) const MU_START: f64 = 1e-3;
 /// First barrier parameter of the hand-over from a run converging
 /// linearly near a solution: its point is close enough that the barrier
-/// levels above this only cost iterations (the slacks keep [`PUSH`]).
-pub(crate) const MU_START_NEAR: f64 = 1e-5;
+/// levels above this only cost iterations (the slacks keep [`PUSH`]); on
+/// a peak held along an arc, 1e-5 moved the point along the valley first
+/// and took 20–30 iterations per refined mesh to come back.
+pub(crate) const MU_START_NEAR: f64 = 1e-6;
 /// The barrier problem is solved when its error is below this many `μ`.
 const KAPPA_EPSILON: f64 = 10.0;
 /// Linear and superlinear decrease of `μ`.
