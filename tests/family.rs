@@ -156,42 +156,52 @@ fn orbits(v: &Value) -> f64 {
     t * n / std::f64::consts::TAU
 }
 
-/// Solve cases `0..n` of seed `seed` on two threads (one start thread
-/// each), checking every invariant; the outcomes by case.
-fn study(seed: u64, n: usize) -> BTreeMap<usize, Outcome> {
+/// `f` of every item, on two threads (items taken in turn), in the items'
+/// order.
+fn on_two_threads<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results = std::sync::Mutex::new(BTreeMap::new());
     std::thread::scope(|s| {
         for _ in 0..2 {
             s.spawn(|| {
                 loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if k >= n {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(item) = items.get(i) else {
                         break;
-                    }
-                    let (v, label) = case(seed, k);
-                    let constrained = v["cmg"].get("h0_Nms").is_some();
-                    let long_torque_free =
-                        v["environment"]["gravity_gradient"] == json!(false) && orbits(&v) > 1.0;
-                    let solved = std::panic::catch_unwind(|| solve_checked(&v))
-                        .unwrap_or_else(|_| Err("panic".into()));
-                    let (status, detail) = match solved {
-                        Ok((st, verified, detail)) => (Ok((st, verified)), Some(detail)),
-                        Err(e) => (Err(e), None),
                     };
-                    let o = Outcome {
-                        label,
-                        status,
-                        constrained,
-                        long_torque_free,
-                        detail,
-                    };
-                    results.lock().unwrap().insert(k, o);
+                    let r = f(item);
+                    results.lock().unwrap().insert(i, r);
                 }
             });
         }
     });
-    results.into_inner().unwrap()
+    results.into_inner().unwrap().into_values().collect()
+}
+
+/// Solve cases `0..n` of seed `seed` on two threads (one start thread
+/// each), checking every invariant; the outcomes by case.
+fn study(seed: u64, n: usize) -> BTreeMap<usize, Outcome> {
+    let cases: Vec<usize> = (0..n).collect();
+    let outcomes = on_two_threads(&cases, |&k| {
+        let (v, label) = case(seed, k);
+        let constrained = v["cmg"].get("h0_Nms").is_some();
+        let long_torque_free =
+            v["environment"]["gravity_gradient"] == json!(false) && orbits(&v) > 1.0;
+        let solved =
+            std::panic::catch_unwind(|| solve_checked(&v)).unwrap_or_else(|_| Err("panic".into()));
+        let (status, detail) = match solved {
+            Ok((st, verified, detail)) => (Ok((st, verified)), Some(detail)),
+            Err(e) => (Err(e), None),
+        };
+        Outcome {
+            label,
+            status,
+            constrained,
+            long_torque_free,
+            detail,
+        }
+    });
+    cases.into_iter().zip(outcomes).collect()
 }
 
 /// Solve one case as `zpm solve` does and check its outputs: the status,
@@ -427,4 +437,146 @@ fn a_long_torque_free_maneuver_converges_through_the_interior_point_finish() {
         SolveStatus::Converged,
         "the SQP alone converged"
     );
+}
+
+/// One start's outcome in the starts study: its guess and sense, and its
+/// objective when its SQP converged on the first mesh.
+type StartOutcome = (String, Option<f64>);
+
+/// Two objectives within this relative amount are the same optimum in the
+/// starts study (the first mesh's SQP tolerance and the screening's noise
+/// are far below it).
+const SAME_OPTIMUM_STUDY: f64 = 1e-3;
+
+/// The gravity-gradient starts (`docs/solver.md` §11): the minimum-peak
+/// gravity-gradient cases of seeds 1 and 2, each solved on its first mesh
+/// from every start; how often the first `k` starts reach the lowest
+/// objective of them all, how often the starts other than the early and
+/// late turns miss it, and which kind alone reaches it. Writes
+/// `results/starts.md`.
+#[test]
+#[ignore = "solves about 150 cases from every start (ten minutes); cargo test --release --test family -- --ignored gravity_gradient_starts"]
+fn gravity_gradient_starts() {
+    let cases: Vec<(u64, usize, Value)> = [1_u64, 2]
+        .iter()
+        .flat_map(|&seed| (0..300).map(move |k| (seed, k, case(seed, k).0)))
+        .filter(|(_, _, v)| {
+            v["environment"]["gravity_gradient"] == json!(true) && v["cmg"].get("h0_Nms").is_none()
+        })
+        .collect();
+    let outcomes = on_two_threads(&cases, |(_, _, v)| {
+        let mut p = Problem::from_json_str(Path::new("family.json"), &v.to_string()).unwrap();
+        p.refine = false;
+        p.starts = zpm::problem::MAX_STARTS;
+        let r = pipeline::run_on(p, None, false, 1).unwrap();
+        r.starts
+            .iter()
+            .map(|s| {
+                let name = format!("{:?} {:?}", s.start.guess, s.start.sense);
+                (name, s.status.sqp_converged().then_some(s.objective))
+            })
+            .collect::<Vec<StartOutcome>>()
+    });
+    let results: BTreeMap<(u64, usize), Vec<StartOutcome>> = cases
+        .iter()
+        .map(|(seed, k, _)| (*seed, *k))
+        .zip(outcomes)
+        .collect();
+    let r = starts_report(&results);
+    std::fs::write(root().join("results/starts.md"), &r).unwrap();
+    println!("{r}");
+}
+
+/// The starts study's tally as markdown.
+fn starts_report(results: &BTreeMap<(u64, usize), Vec<StartOutcome>>) -> String {
+    let lowest = |s: &[StartOutcome]| {
+        s.iter()
+            .filter_map(|(_, f)| *f)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let reaches = |s: &[StartOutcome], best: f64| {
+        s.iter()
+            .filter_map(|(_, f)| *f)
+            .any(|f| f <= best + SAME_OPTIMUM_STUDY * best.abs())
+    };
+    let solved: Vec<&Vec<StartOutcome>> =
+        results.values().filter(|s| lowest(s).is_finite()).collect();
+    let most = solved.iter().map(|s| s.len()).max().unwrap_or(0);
+    let mut out = format!(
+        "# The gravity-gradient starts\n\n\
+         The minimum-peak gravity-gradient cases of the robustness family \
+         (`tests/family.rs`, seeds 1 and 2: {} cases), each solved on its first \
+         mesh from every start (`solver.starts` {}, no refinement). A start \
+         reaches the lowest objective when its SQP converged within {:.0e} \
+         (relative) of the lowest of all the starts. Command: `cargo test \
+         --release --test family -- --ignored gravity_gradient_starts`.\n\n\
+         - cases with at least one converged start: {}\n\n\
+         | first k starts | cases where they miss the lowest | of which none of them converged | largest shortfall of the others |\n|---:|---:|---:|---:|\n",
+        results.len(),
+        zpm::problem::MAX_STARTS,
+        SAME_OPTIMUM_STUDY,
+        solved.len()
+    );
+    for k in 1..=most {
+        let misses: Vec<f64> = solved
+            .iter()
+            .filter_map(|s| {
+                let best = lowest(s);
+                let first = &s[..k.min(s.len())];
+                (!reaches(first, best)).then(|| (lowest(first) - best) / best.abs())
+            })
+            .collect();
+        let none = misses.iter().filter(|m| m.is_infinite()).count();
+        let worst = misses
+            .iter()
+            .copied()
+            .filter(|m| m.is_finite())
+            .fold(f64::NAN, f64::max);
+        let worst = if worst.is_nan() {
+            "–".into()
+        } else {
+            format!("{:.1} %", 100.0 * worst)
+        };
+        out += &format!("| {k} | {} | {none} | {worst} |\n", misses.len());
+    }
+    let turns =
+        |name: &str| name.starts_with("EarlyEigenAxis") || name.starts_with("LateEigenAxis");
+    let old_miss = solved
+        .iter()
+        .filter(|s| {
+            let others: Vec<StartOutcome> = s.iter().filter(|(n, _)| !turns(n)).cloned().collect();
+            !reaches(&others, lowest(s))
+        })
+        .count();
+    out += &format!(
+        "\nWithout the early and late turns the other starts miss the lowest in {old_miss} of {} cases.\n\n\
+         | start | reaches the lowest | the only kind that does |\n|---|---:|---:|\n",
+        solved.len()
+    );
+    // The starts in their order (every case of the study has the same list).
+    let names: Vec<String> = solved
+        .iter()
+        .max_by_key(|s| s.len())
+        .map(|s| s.iter().map(|(n, _)| n.clone()).collect())
+        .unwrap_or_default();
+    for name in names {
+        let kind = |n: &str| n.split(' ').next().unwrap_or("").to_string();
+        let (mut hit, mut only) = (0, 0);
+        for s in &solved {
+            let best = lowest(s);
+            let winners: Vec<&String> = s
+                .iter()
+                .filter(|(_, f)| f.is_some_and(|f| f <= best + SAME_OPTIMUM_STUDY * best.abs()))
+                .map(|(n, _)| n)
+                .collect();
+            if winners.contains(&&name) {
+                hit += 1;
+                if winners.iter().all(|w| kind(w) == kind(&name)) {
+                    only += 1;
+                }
+            }
+        }
+        out += &format!("| {name} | {hit} | {only} |\n");
+    }
+    out
 }

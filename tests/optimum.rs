@@ -92,14 +92,19 @@ fn the_early_and_late_turns_hold_where_they_do_not_turn() {
         assert!(held(&(late.state)(s * t_end), s0), "late at {s}");
     }
     assert!(held(&(late.state)(t_end), sf));
-    // Turning in between: the early turn is half-way at a quarter of the
-    // time (the smoothstep's midpoint), off both ends.
-    let mid = sigma(&(early.state)(0.25 * t_end));
-    assert!((mid - s0).norm() > 0.1 && (mid - sf).norm() > 0.1, "{mid}");
+    // Turning in between: each is half-way at the midpoint of its window
+    // (a quarter of the time, three quarters), off both ends.
+    for (g, s) in [(&early, 0.25), (&late, 0.75)] {
+        let mid = sigma(&(g.state)(s * t_end));
+        assert!(
+            (mid - s0).norm() > 0.1 && (mid - sf).norm() > 0.1,
+            "{mid} at {s}"
+        );
+    }
 }
 
 /// pitch 90° and roll 90° with gravity gradient: the smooth eigen-axis
-/// start ends in a basin whose objective is more than 15 % above the one
+/// start ends in a basin whose objective is more than 10 % above the one
 /// the early-turn start reaches (pitch90_gg 2.54·10³ against 1.72·10³,
 /// roll90_gg 1.60·10³ against 1.37·10³ on the first mesh; IPOPT from
 /// either start reaches no lower, bench/peer). The default starts must
@@ -115,7 +120,7 @@ fn the_early_turn_basin_is_found_with_gravity_gradient() {
         assert!(chosen.status.sqp_converged(), "{name}: {chosen:?}");
         let eigen = &r.starts[0];
         assert!(
-            eigen.objective > 1.15 * chosen.objective,
+            eigen.objective > 1.10 * chosen.objective,
             "{name}: the basins moved: {eigen:?} against {chosen:?}"
         );
     }

@@ -44,7 +44,9 @@ pub enum GuessKind {
 }
 
 impl GuessKind {
-    /// The eigen-axis kinds ([`GuessKind::LinearMrp`] and
+    /// The kinds of the guess study (`zpm reproduce`): the eigen-axis
+    /// turns spread over the whole time ([`GuessKind::EarlyEigenAxis`],
+    /// [`GuessKind::LateEigenAxis`], [`GuessKind::LinearMrp`] and
     /// [`GuessKind::TorqueFree`] join them in [`crate::ocp::starts`]).
     pub const ALL: [GuessKind; 3] = [
         GuessKind::SmoothEigenAxis,

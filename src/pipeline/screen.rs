@@ -29,7 +29,8 @@ pub const SCREEN_TOLERANCE: f64 = 1e-3;
 /// times the largest gap measured on the shipped files between a start's
 /// objective there and at convergence (3.9 %, euler_axis120_gg), so only
 /// a basin clearly worse than the best is left unconverged (the shipped
-/// files' worse basins are 60 % and more above their best).
+/// files' worse basins are 17 % to 280 % above their best; one within
+/// the margin is converged and compared at full tolerance).
 pub const SCREEN_MARGIN: f64 = 0.2;
 
 /// What a start reported.

@@ -59,8 +59,8 @@ pub(crate) const MU_START: f64 = 1e-3;
 /// First barrier parameter of the hand-over from a run converging
 /// linearly near a solution: its point is close enough that the barrier
 /// levels above this only cost iterations (the slacks keep [`PUSH`]); on
-/// a peak held along an arc, 1e-5 moved the point along the valley first
-/// and took 20–30 iterations per refined mesh to come back.
+/// a peak held along an arc a higher first barrier moves the point along
+/// the flat valley first, and the finish must bring it back.
 pub(crate) const MU_START_NEAR: f64 = 1e-6;
 /// The barrier problem is solved when its error is below this many `μ`.
 const KAPPA_EPSILON: f64 = 10.0;
