@@ -209,55 +209,26 @@ pub struct Start {
 /// other sense of linear MRPs and of the early and late turns, then the
 /// other analytic guesses. A solve uses the first `solver.starts`.
 pub fn starts(p: &Problem) -> Vec<Start> {
+    use GuessKind::*;
+    use Sense::{Direct, Reverse};
     let two = has_two_senses(p);
     let gg = p.gravity_gradient;
-    let mut v = vec![Start {
-        guess: GuessKind::SmoothEigenAxis,
-        sense: Sense::Direct,
-    }];
-    if gg {
-        v.push(Start {
-            guess: GuessKind::EarlyEigenAxis,
-            sense: Sense::Direct,
-        });
-    }
-    v.push(Start {
-        guess: GuessKind::LinearMrp,
-        sense: Sense::Direct,
-    });
-    if two {
-        v.push(Start {
-            guess: GuessKind::SmoothEigenAxis,
-            sense: Sense::Reverse,
-        });
-    }
-    if gg {
-        for guess in [GuessKind::TorqueFree, GuessKind::LateEigenAxis] {
-            v.push(Start {
-                guess,
-                sense: Sense::Direct,
-            });
-        }
-    }
-    if two {
-        v.push(Start {
-            guess: GuessKind::LinearMrp,
-            sense: Sense::Reverse,
-        });
-    }
-    if two && gg {
-        for guess in [GuessKind::EarlyEigenAxis, GuessKind::LateEigenAxis] {
-            v.push(Start {
-                guess,
-                sense: Sense::Reverse,
-            });
-        }
-    }
-    for guess in [GuessKind::LinearEigenAxis, GuessKind::HoldRates] {
-        v.push(Start {
-            guess,
-            sense: Sense::Direct,
-        });
-    }
-    v
+    // (guess, sense, whether the problem has it), in the order above.
+    [
+        (SmoothEigenAxis, Direct, true),
+        (EarlyEigenAxis, Direct, gg),
+        (LinearMrp, Direct, true),
+        (SmoothEigenAxis, Reverse, two),
+        (TorqueFree, Direct, gg),
+        (LateEigenAxis, Direct, gg),
+        (LinearMrp, Reverse, two),
+        (EarlyEigenAxis, Reverse, two && gg),
+        (LateEigenAxis, Reverse, two && gg),
+        (LinearEigenAxis, Direct, true),
+        (HoldRates, Direct, true),
+    ]
+    .into_iter()
+    .filter(|&(_, _, has)| has)
+    .map(|(guess, sense, _)| Start { guess, sense })
+    .collect()
 }
