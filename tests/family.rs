@@ -406,6 +406,29 @@ fn dump_case() {
     std::fs::write(path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
 }
 
+/// A long torque-free case whose SQP and interior-point finish both stall
+/// on the flat valley (seed 1, case 235: an 82° yaw over 11650 s, about
+/// two orbits): the path kept is the finish's best point, which verifies
+/// and holds its peak, within 1e-5 of IPOPT's optimum on the same 80-node
+/// mesh (16471.32 N·m·s, `bench/peer/peer_check.py` on this case), where
+/// the SQP's own point is 0.1 % above it (16488.39). One start.
+#[test]
+fn a_stalled_flat_valley_keeps_the_finishs_better_verified_point() {
+    let (mut v, _) = case(1, 235);
+    v["solver"] = json!({ "starts": 1 });
+    let p = Problem::from_json_str(Path::new("family-235.json"), &v.to_string()).unwrap();
+    let r = pipeline::run_on(p, None, false, 1).unwrap();
+    assert!(r.verification.passed);
+    assert!(zpm::pipeline::refine::peak_held(&r));
+    let ipopt = 16471.32;
+    let objective = r.plan.objective_si();
+    assert!(
+        (objective - ipopt).abs() / ipopt < 1e-5,
+        "{objective} against IPOPT's {ipopt} ({:?})",
+        r.status
+    );
+}
+
 /// A long torque-free roll (seed 1, case 7: 19° in 9409 s, 1.7 orbits, a
 /// near-degenerate station) whose peak |h| is pinned by the end state, so
 /// that the known minimum peak is the analytic torque-free bound itself and

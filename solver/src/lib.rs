@@ -81,7 +81,7 @@ pub use qp::KktSolver;
 pub use refinement::{MeshDecision, PhSettings, SegmentError, estimate, next_mesh};
 pub use solution::{SegmentData, Solution, solve};
 pub use sqp::{
-    Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, IterationLog, Residuals,
+    Candidate, Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, IterationLog, Residuals,
     SecondOrderCorrection, Settings, SqpResult, StepKind, Timing, solve as solve_nlp,
 };
 pub use status::Status;

@@ -99,14 +99,23 @@ pub fn solve_sequenced<D: Derivatives>(
         None
     };
     let mut sol = solve(ocp, mesh, warm.as_ref().unwrap_or(guess), settings)?;
-    sol.timing.add(&coarse.timing);
-    sol.presolve = Some(PresolveRecord {
+    let record = PresolveRecord {
         nodes_per_segment: pre.mesh.nodes.clone(),
         status: coarse.status,
         iterations: coarse.iterations,
         qp_iterations: coarse.qp_iterations,
         time_s: coarse.timing.total,
         used: warm.is_some(),
-    });
+    };
+    // The second candidate of a run that did not converge is the same
+    // run's: the same presolve and times.
+    let record_on = |s: &mut Solution| {
+        s.timing.add(&coarse.timing);
+        s.presolve = Some(record.clone());
+    };
+    if let Some(other) = sol.unfinished_best.as_deref_mut() {
+        record_on(other);
+    }
+    record_on(&mut sol);
     Ok(sol)
 }

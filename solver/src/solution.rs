@@ -77,6 +77,12 @@ pub struct Solution {
     /// [`Solution::timing`], its iterations are not in
     /// [`Solution::iterations`].
     pub presolve: Option<PresolveRecord>,
+    /// A run that did not converge: the interior-point finish's iterate of
+    /// smallest KKT residual, where that is below this point's
+    /// ([`crate::SqpResult::unfinished_best`]), as a solution on the same
+    /// mesh (same status, iterations, log and timing), for the caller to
+    /// check against this one.
+    pub unfinished_best: Option<Box<Solution>>,
 }
 
 impl Solution {
@@ -192,7 +198,17 @@ pub fn solve<D: Derivatives>(
 }
 
 /// The SQP result on `tr` in problem units.
-fn unscale<D: Derivatives>(tr: &Transcription<'_, D>, mesh: &Mesh, res: SqpResult) -> Solution {
+fn unscale<D: Derivatives>(tr: &Transcription<'_, D>, mesh: &Mesh, mut res: SqpResult) -> Solution {
+    let candidate = res.unfinished_best.take().map(|c| {
+        let at = SqpResult {
+            y: c.y,
+            lambda: c.lambda,
+            objective: c.objective,
+            residuals: c.residuals,
+            ..res.clone()
+        };
+        Box::new(unscale(tr, mesh, at))
+    });
     let ocp = tr.ocp;
     let d = ocp.dims();
     let y = &res.y;
@@ -259,5 +275,6 @@ fn unscale<D: Derivatives>(tr: &Transcription<'_, D>, mesh: &Mesh, res: SqpResul
         segments,
         jacobian_nonzeros: tr.jac_rows.len(),
         presolve: None,
+        unfinished_best: candidate,
     }
 }

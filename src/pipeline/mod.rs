@@ -160,7 +160,10 @@ pub fn run_with_guess(
 }
 
 /// One solve on one mesh toward `sense` from `guess` (nondimensional):
-/// planned, sampled, verified.
+/// planned, sampled, verified. Of a run that did not converge, the path
+/// is the interior-point finish's best point where that verifies, holds
+/// its peak and has a lower objective (or the run's own point does not
+/// verify), else the run's point.
 ///
 /// # Errors
 /// As [`run`].
@@ -171,7 +174,33 @@ pub fn run_from(
     guess: Guess,
     settings: &Settings,
 ) -> Result<Solve, SolverError> {
-    let plan = Plan::solve(p, mesh, sense, Some(guess), settings)?;
+    let mut plan = Plan::solve(p, mesh, sense, Some(guess), settings)?;
+    let candidate = plan.solution.unfinished_best.take();
+    let own = assess(p, plan, settings);
+    let Some(candidate) = candidate else {
+        return Ok(own);
+    };
+    // A run that did not converge: the finish's best point replaces the
+    // run's only where it is a better flyable path (it can be a point of
+    // the discretisation alone on a coarse mesh, which the propagation or
+    // the dense peak catches).
+    let zocp = own.plan.zocp.clone();
+    let other = assess(
+        p,
+        Plan {
+            zocp,
+            solution: *candidate,
+        },
+        settings,
+    );
+    let sound = |s: &Solve| s.verification.passed && refine::peak_held(s);
+    let better = sound(&other)
+        && (!sound(&own) || other.plan.solution.objective < own.plan.solution.objective);
+    Ok(if better { other } else { own })
+}
+
+/// `plan`'s dense samples, propagation check and status.
+fn assess(p: &Problem, plan: Plan, settings: &Settings) -> Solve {
     let dense = sample(&plan, p.maneuver.duration_s, DENSE_POINTS);
     let stop = || settings.budget_spent().is_some();
     let verification = verify::verify(&plan, &dense.t_s, &dense.h_norm_nms, &stop);
@@ -182,7 +211,7 @@ pub fn run_from(
     };
     let bounds = bounds::compute(p);
     let time_s = plan.solution.timing.total;
-    Ok(Solve {
+    Solve {
         problem: p.clone(),
         plan,
         dense,
@@ -193,7 +222,7 @@ pub fn run_from(
         starts: Vec::new(),
         mesh_history: Vec::new(),
         limit_check: None,
-    })
+    }
 }
 
 impl Solve {

@@ -95,7 +95,8 @@ const ARMIJO: f64 = 1e-4;
 /// Multipliers are kept within this factor of `μ/s` (IPOPT's `κ_Σ`).
 const KAPPA_SIGMA: f64 = 1e10;
 
-/// A converged finish.
+/// A finish's point: converged, or the best of one that did not.
+#[derive(Debug)]
 pub(crate) struct Finish {
     /// The point.
     pub(crate) y: Vec<f64>,
@@ -172,10 +173,11 @@ struct Finisher<'a, P: Nlp> {
 }
 
 /// Run the finish on `nlp` from `start` to the scaled KKT tolerance `tol`
-/// in at most `max_iterations` iterations, while `go_on()`; `Some` only
-/// when it converged. A run that keeps its inertia shift and fails is
-/// repeated from `start` with IPOPT's rule (every step tried unshifted
-/// first): each rule converges cases the other does not.
+/// in at most `max_iterations` iterations, while `go_on()`: `Ok` when it
+/// converged, else what it spent and its iterate of smallest KKT residual.
+/// A run that keeps its inertia shift and fails is repeated from `start`
+/// with IPOPT's rule (every step tried unshifted first): each rule
+/// converges cases the other does not.
 pub(crate) fn finish<P: Nlp>(
     nlp: &mut P,
     start: &WarmStart<'_>,
@@ -183,27 +185,52 @@ pub(crate) fn finish<P: Nlp>(
     max_iterations: usize,
     verbose: bool,
     go_on: &dyn Fn() -> bool,
-) -> Option<Finish> {
-    let spent = match attempt(nlp, start, (tol, max_iterations), verbose, go_on, true) {
-        Ok(f) => return Some(f),
-        Err(spent) => spent,
+) -> Result<Finish, Unfinished> {
+    let first = match attempt(nlp, start, (tol, max_iterations), verbose, go_on, true) {
+        Ok(f) => return Ok(f),
+        Err(u) => u,
     };
     if !go_on() {
-        return None;
+        return Err(first);
     }
     if verbose {
         eprintln!("  ip: again, every step tried unshifted first");
     }
-    attempt(nlp, start, (tol, max_iterations), verbose, go_on, false)
-        .ok()
-        .map(|mut f| {
-            f.iterations += spent;
-            f
-        })
+    match attempt(nlp, start, (tol, max_iterations), verbose, go_on, false) {
+        Ok(mut f) => {
+            f.iterations += first.spent;
+            Ok(f)
+        }
+        Err(second) => Err(first.or(second)),
+    }
+}
+
+/// A finish that did not converge: the iterations it spent and its
+/// iterate of smallest KKT residual after its first step.
+#[derive(Debug)]
+pub(crate) struct Unfinished {
+    /// Interior-point iterations spent.
+    pub(crate) spent: usize,
+    /// The iterate of smallest KKT residual after the start, if it took a
+    /// step.
+    pub(crate) best: Option<Finish>,
+}
+
+impl Unfinished {
+    /// Two tries as one: their iterations, the better of their bests.
+    fn or(self, other: Unfinished) -> Unfinished {
+        let spent = self.spent + other.spent;
+        let best = match (self.best, other.best) {
+            (Some(a), Some(b)) if b.residuals.max() < a.residuals.max() => Some(b),
+            (Some(a), _) => Some(a),
+            (None, b) => b,
+        };
+        Unfinished { spent, best }
+    }
 }
 
 /// One run of the finish with the shift rule `keep_shift`: the converged
-/// finish, or the iterations spent.
+/// finish, or what it spent and its best iterate.
 fn attempt<P: Nlp>(
     nlp: &mut P,
     start: &WarmStart<'_>,
@@ -211,9 +238,16 @@ fn attempt<P: Nlp>(
     verbose: bool,
     go_on: &dyn Fn() -> bool,
     keep_shift: bool,
-) -> Result<Finish, usize> {
-    let mut f = Finisher::new(nlp, start).ok_or(0_usize)?;
+) -> Result<Finish, Unfinished> {
+    let Some(mut f) = Finisher::new(nlp, start) else {
+        return Err(Unfinished {
+            spent: 0,
+            best: None,
+        });
+    };
     f.keep_shift = keep_shift;
+    let mut best: Option<Finish> = None;
+    let mut spent = max_iterations;
     for iteration in 0..max_iterations {
         let grad_l = f.lagrangian_gradient();
         let residuals = f.residuals(&grad_l, 0.0);
@@ -232,8 +266,16 @@ fn attempt<P: Nlp>(
         if residuals.max() <= tol {
             return Ok(f.converged(residuals, iteration));
         }
+        if iteration > 0
+            && best
+                .as_ref()
+                .is_none_or(|b| residuals.max() < b.residuals.max())
+        {
+            best = Some(f.snapshot(residuals, iteration));
+        }
         if !go_on() {
-            return Err(iteration);
+            spent = iteration;
+            break;
         }
         f.lower_barrier(&grad_l, tol);
         let Some(dir) = f.direction(&grad_l) else {
@@ -242,16 +284,18 @@ fn attempt<P: Nlp>(
                     "  ip: no direction (no shift up to {SHIFT_MAX:e} gave an accurate solve)"
                 );
             }
-            return Err(iteration);
+            spent = iteration;
+            break;
         };
         if f.step(&dir).is_none() {
             if verbose {
                 eprintln!("  ip: line search failed");
             }
-            return Err(iteration);
+            spent = iteration;
+            break;
         }
     }
-    Err(max_iterations)
+    Err(Unfinished { spent, best })
 }
 
 impl<'a, P: Nlp> Finisher<'a, P> {
@@ -359,6 +403,18 @@ impl<'a, P: Nlp> Finisher<'a, P> {
             }
         }
         w_rows
+    }
+
+    /// The iterate as a result, the run going on.
+    fn snapshot(&self, residuals: Residuals, iterations: usize) -> Finish {
+        let mut lambda = self.it.lambda.clone();
+        lambda.extend(self.row_multipliers());
+        Finish {
+            y: self.it.y.clone(),
+            lambda,
+            residuals,
+            iterations,
+        }
     }
 
     /// The result at convergence.
@@ -1005,10 +1061,30 @@ mod tests {
         );
     }
 
-    /// A finish that is told to stop returns nothing.
+    /// A finish cut short returns its best iterate, nearer the minimum
+    /// than its start, with the iterations of both its tries.
+    #[test]
+    fn a_finish_cut_short_returns_its_best_iterate() {
+        let mut nlp = on_a_disc();
+        let u = finish(&mut nlp, &START, 1e-9, 3, false, &|| true).expect_err("cut short");
+        assert_eq!(u.spent, 6);
+        let best = u.best.expect("a step was taken");
+        let a = std::f64::consts::FRAC_1_SQRT_2;
+        let distance = |y: &[f64]| {
+            y.iter()
+                .zip([a, a, 3.0 - 2.0 * a])
+                .map(|(g, w)| (g - w).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(distance(&best.y) < distance(START.y), "{:?}", best.y);
+        assert!(best.residuals.max() > 1e-9);
+    }
+
+    /// A finish that is told to stop returns no point.
     #[test]
     fn the_finish_stops_when_asked() {
         let mut nlp = on_a_disc();
-        assert!(finish(&mut nlp, &START, 1e-9, 100, false, &|| false).is_none());
+        let stopped = finish(&mut nlp, &START, 1e-9, 100, false, &|| false);
+        assert!(stopped.is_err_and(|u| u.best.is_none() && u.spent == 0));
     }
 }

@@ -121,6 +121,26 @@ pub struct SqpResult {
     pub timing: Timing,
     /// Total interior-point iterations.
     pub qp_iterations: u64,
+    /// When the run did not converge: the interior-point finish's iterate
+    /// of smallest KKT residual, if that is below the residual at `y`. A
+    /// second candidate for the caller to check (reason: on a long flat
+    /// valley the finish goes much farther along it than the SQP, but on a
+    /// coarse discretisation it may reach a point the discretisation
+    /// alone allows, which only the caller can tell).
+    pub unfinished_best: Option<Candidate>,
+}
+
+/// A point the run reached without converging there.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// The point (scaled variables).
+    pub y: Vec<f64>,
+    /// Multipliers of the constraint rows.
+    pub lambda: Vec<f64>,
+    /// Objective (scaled).
+    pub objective: f64,
+    /// Residuals at `y`.
+    pub residuals: Residuals,
 }
 
 /// The record of one run as it goes.
@@ -178,6 +198,7 @@ impl Run {
             log: self.log,
             timing,
             qp_iterations: self.qp_iterations,
+            unfinished_best: None,
         }
     }
 }

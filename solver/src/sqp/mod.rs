@@ -34,7 +34,7 @@ mod workspace;
 
 use std::time::Instant;
 
-pub use log::{IterationLog, Residuals, SqpResult, StepKind, Timing};
+pub use log::{Candidate, IterationLog, Residuals, SqpResult, StepKind, Timing};
 pub use settings::{
     Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, SecondOrderCorrection, Settings,
 };
@@ -76,20 +76,26 @@ pub fn solve<P: Nlp + Send>(
         let limit = settings
             .interior_finish
             .map(|l| l.min(HANDOVER_INTERIOR_ITERATIONS));
-        if let Some(more) = sqp.adopt_interior_finish(limit, FinishFrom::Near) {
+        if let Some(Ok(more)) = sqp.adopt_interior_finish(limit, FinishFrom::Near) {
             return sqp.finish(Status::Converged, iterations + more);
         }
         // The finish did not converge: the SQP goes on from its point.
         (status, iterations) = sqp.run(iterations + 1);
     }
+    let mut unfinished_best = None;
     if matches!(
         status,
         Status::Stalled | Status::IterationLimit | Status::LineSearchFailed
-    ) && let Some(more) = sqp.adopt_interior_finish(settings.interior_finish, FinishFrom::Stall)
-    {
-        return sqp.finish(Status::Converged, iterations + more);
+    ) {
+        match sqp.adopt_interior_finish(settings.interior_finish, FinishFrom::Stall) {
+            Some(Ok(more)) => return sqp.finish(Status::Converged, iterations + more),
+            Some(Err(best)) => unfinished_best = best,
+            None => {}
+        }
     }
-    sqp.finish(status, iterations)
+    let mut result = sqp.finish(status, iterations)?;
+    result.unfinished_best = unfinished_best;
+    Ok(result)
 }
 
 /// Where the interior-point finish takes over.
@@ -342,7 +348,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         &mut self,
         limit: usize,
         from: FinishFrom,
-    ) -> Option<crate::interior::Finish> {
+    ) -> Result<crate::interior::Finish, crate::interior::Unfinished> {
         let clock = Instant::now();
         let mu = match from {
             FinishFrom::Near => crate::interior::MU_START_NEAR,
@@ -374,15 +380,37 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     }
 
     /// The interior-point finish from the current point in at most `limit`
-    /// iterations, adopted when it converges: its iterations, or `None`
-    /// (the point unchanged) when the finish is off or did not converge.
-    fn adopt_interior_finish(&mut self, limit: Option<usize>, from: FinishFrom) -> Option<usize> {
-        let f = self.interior_finish(limit?, from)?;
-        self.y = f.y;
-        self.lambda = f.lambda;
-        self.run.residuals = f.residuals;
-        self.reevaluate();
-        Some(f.iterations)
+    /// iterations (`None`: the finish is off). Converged, its point is
+    /// adopted: `Ok` with its iterations. Not converged, the point is
+    /// unchanged: `Err` with its best iterate if that has a smaller KKT
+    /// residual than the run's point.
+    fn adopt_interior_finish(
+        &mut self,
+        limit: Option<usize>,
+        from: FinishFrom,
+    ) -> Option<Result<usize, Option<Candidate>>> {
+        match self.interior_finish(limit?, from) {
+            Ok(f) => {
+                self.y = f.y;
+                self.lambda = f.lambda;
+                self.run.residuals = f.residuals;
+                self.reevaluate();
+                Some(Ok(f.iterations))
+            }
+            Err(u) => {
+                let own = self.run.residuals.max();
+                let best = u.best.filter(|b| b.residuals.max() < own).map(|b| {
+                    let objective = self.nlp.evaluate(&b.y, false).objective;
+                    Candidate {
+                        y: b.y,
+                        lambda: b.lambda,
+                        objective,
+                        residuals: b.residuals,
+                    }
+                });
+                Some(Err(best))
+            }
+        }
     }
 
     /// The result, or the backend's set-up error behind a numerical error.
