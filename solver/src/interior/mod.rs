@@ -102,6 +102,8 @@ pub(crate) struct Finish {
     pub(crate) y: Vec<f64>,
     /// Multipliers of the constraint rows (equalities, then inequalities).
     pub(crate) lambda: Vec<f64>,
+    /// The objective there (scaled).
+    pub(crate) objective: f64,
     /// Its scaled KKT residuals (as the SQP measures them).
     pub(crate) residuals: Residuals,
     /// Interior-point iterations.
@@ -264,7 +266,7 @@ fn attempt<P: Nlp>(
             );
         }
         if residuals.max() <= tol {
-            return Ok(f.converged(residuals, iteration));
+            return Ok(f.snapshot(residuals, iteration));
         }
         if iteration > 0
             && best
@@ -405,25 +407,15 @@ impl<'a, P: Nlp> Finisher<'a, P> {
         w_rows
     }
 
-    /// The iterate as a result, the run going on.
+    /// The iterate as a result (at convergence, or the best so far of a
+    /// run that goes on).
     fn snapshot(&self, residuals: Residuals, iterations: usize) -> Finish {
         let mut lambda = self.it.lambda.clone();
         lambda.extend(self.row_multipliers());
         Finish {
             y: self.it.y.clone(),
             lambda,
-            residuals,
-            iterations,
-        }
-    }
-
-    /// The result at convergence.
-    fn converged(self, residuals: Residuals, iterations: usize) -> Finish {
-        let mut lambda = self.it.lambda.clone();
-        lambda.extend(self.row_multipliers());
-        Finish {
-            y: self.it.y,
-            lambda,
+            objective: self.ev.objective,
             residuals,
             iterations,
         }

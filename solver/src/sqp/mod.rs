@@ -399,15 +399,15 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             }
             Err(u) => {
                 let own = self.run.residuals.max();
-                let best = u.best.filter(|b| b.residuals.max() < own).map(|b| {
-                    let objective = self.nlp.evaluate(&b.y, false).objective;
-                    Candidate {
+                let best = u
+                    .best
+                    .filter(|b| b.residuals.max() < own)
+                    .map(|b| Candidate {
                         y: b.y,
                         lambda: b.lambda,
-                        objective,
+                        objective: b.objective,
                         residuals: b.residuals,
-                    }
-                });
+                    });
                 Some(Err(best))
             }
         }
