@@ -186,7 +186,7 @@ fn total_momentum_is_conserved_without_external_torque() {
     );
     let times: Vec<f64> = (0..=60).map(|i| 100.0 * i as f64).collect();
     let res = integrate(
-        |t, x| model::state_derivative(&m, t, x, &u(t)),
+        |t, x, _| model::state_derivative(&m, t, x, &u(t)),
         0.0,
         x0,
         &times,

@@ -11,6 +11,7 @@ pub mod plan;
 pub mod propagate;
 pub mod refine;
 pub mod screen;
+pub mod sensitivity;
 pub mod starts;
 pub mod status;
 pub mod verify;
@@ -131,7 +132,23 @@ fn run_knowing(
         r
     };
     r.starts = records;
-    limit::settle(&p, &first, r, &settings, verbose, threads, minimum)
+    let mut r = limit::settle(&p, &first, r, &settings, verbose, threads, minimum)?;
+    explain_miss(&mut r, &settings);
+    Ok(r)
+}
+
+/// For a reported path whose propagation ran to the end and missed the
+/// target, its open-loop amplification (the likely cause when it is
+/// large); computed once, for the answer only, because it costs a
+/// propagation of the 9 × 9 transition matrix.
+fn explain_miss(r: &mut Solve, settings: &Settings) {
+    let v = &r.verification;
+    if v.passed || v.failure.is_some() || v.open_loop_amplification.is_some() {
+        return;
+    }
+    let tf_nd = r.problem.maneuver.duration_s / r.plan.zocp.units.time_s();
+    let stop = || settings.budget_spent().is_some();
+    r.verification.open_loop_amplification = sensitivity::amplification(&r.plan, tf_nd, &stop);
 }
 
 /// The cores to run starts on.

@@ -121,11 +121,17 @@ const B4: [f64; 7] = [
 /// Attempted steps between two checks of the caller's stop condition.
 pub const STOP_CHECK_STEPS: usize = 256;
 
-/// Integrate `ẋ = f(t, x)` from `(t0, x0)` and return the state at each of
-/// `t_out` (increasing, each ≥ `t0`). Steps land exactly on every output
-/// time and on every time in `breaks` (where `f` may be non-smooth). The
-/// loop is bounded: by the step budget, the smallest step, and `halt`,
-/// checked every [`STOP_CHECK_STEPS`] steps.
+/// Integrate `ẋ = f(t, x, piece)` from `(t0, x0)` and return the state at
+/// each of `t_out` (increasing, each ≥ `t0`). `breaks` (increasing) cut
+/// time into pieces where `f` may jump: `piece` is the number of breaks at
+/// or before the start of the step, and every stage of a step, its end on
+/// a break included, is evaluated on the step's own piece. Steps land
+/// exactly on every output time and break, and the first stage after a
+/// break is evaluated afresh on the next piece. Why: a last stage reused
+/// across a jump (first same as last) enters the next step with weight
+/// 35/384 but its error estimate with only 71/57600, so the error it makes
+/// passes nearly unseen. The loop is bounded: by the step budget, the
+/// smallest step, and `halt`, checked every [`STOP_CHECK_STEPS`] steps.
 pub fn integrate<const D: usize, F>(
     f: F,
     t0: f64,
@@ -136,8 +142,10 @@ pub fn integrate<const D: usize, F>(
     halt: &dyn Fn() -> bool,
 ) -> Propagation<D>
 where
-    F: Fn(f64, &SVector<f64, D>) -> SVector<f64, D>,
+    F: Fn(f64, &SVector<f64, D>, usize) -> SVector<f64, D>,
 {
+    let mut piece = breaks.iter().filter(|b| **b <= t0).count();
+    let mut next_break = piece;
     let mut stops: Vec<f64> = t_out
         .iter()
         .chain(breaks)
@@ -148,7 +156,7 @@ where
     stops.dedup();
     let mut t = t0;
     let mut x = x0;
-    let mut k1 = f(t, &x);
+    let mut k1 = f(t, &x, piece);
     let span = stops.last().map_or(0.0, |e| e - t0);
     let mut h = (span * 1e-4).max(1e-12);
     let mut samples = Vec::with_capacity(t_out.len());
@@ -185,7 +193,7 @@ where
                         xs += kj * (hh * A[s][j]);
                     }
                 }
-                k[s] = f(t + C[s] * hh, &xs);
+                k[s] = f(t + C[s] * hh, &xs, piece);
             }
             let mut x5 = x;
             let mut x4 = x;
@@ -213,6 +221,11 @@ where
                 x = x5;
                 k1 = k[6];
                 steps += 1;
+                if last && breaks.get(next_break) == Some(&stop) {
+                    piece += 1;
+                    next_break += 1;
+                    k1 = f(t, &x, piece);
+                }
             }
             let factor = if err == 0.0 {
                 5.0
@@ -238,4 +251,43 @@ where
         }
     }
     Propagation::Done { samples, steps }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `ẋ = +1` before the break at 1 and `−1` after it, from 0: `x(2) = 0`
+    /// exactly (every stage is linear in time on its piece), in a handful
+    /// of steps at a tolerance far tighter than the jump.
+    #[test]
+    fn a_jump_at_a_break_is_integrated_exactly() {
+        let f = |_t: f64, _x: &SVector<f64, 1>, piece: usize| {
+            SVector::<f64, 1>::new(if piece == 0 { 1.0 } else { -1.0 })
+        };
+        let tol = Tolerances {
+            rtol: 1e-13,
+            atol: 1e-15,
+            max_steps: 10_000,
+        };
+        let res = integrate(
+            f,
+            0.0,
+            SVector::<f64, 1>::zeros(),
+            &[1.0, 2.0],
+            &[1.0],
+            tol,
+            &|| false,
+        );
+        let Propagation::Done { samples, steps } = res else {
+            panic!("propagation failed: {res:?}")
+        };
+        assert!(
+            (samples[0][0] - 1.0).abs() < 1e-14,
+            "x(1) = {}",
+            samples[0][0]
+        );
+        assert!(samples[1][0].abs() < 1e-14, "x(2) = {}", samples[1][0]);
+        assert!(steps < 100, "{steps} steps");
+    }
 }

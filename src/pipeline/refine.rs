@@ -148,10 +148,12 @@ pub fn refine(
     let mut warm = false;
     let mut total_s = 0.0;
     let mut status = None;
+    let mut recorded = false;
     for _ in 0..MAX_MESH_ITERATIONS {
         total_s += current.time_s;
         let errors = zpm_solver::estimate(&current.plan.zocp.ocp, &current.plan.solution);
         history.push(iteration(&current, &errors, ph.tolerance, warm));
+        recorded = true;
         if !current.status.sqp_converged() {
             break;
         }
@@ -198,7 +200,15 @@ pub fn refine(
         let guess =
             guess.unwrap_or_else(|| ocp::guess(p, &ocp::Units::of(p), start.guess, start.sense));
         current = solve_mesh(p, next, start, guess, &mesh_settings)?;
+        recorded = false;
         warm = !fresh;
+    }
+    if !recorded {
+        // The loop bound was reached: the last mesh solved is the answer,
+        // so it is recorded and timed like the others.
+        total_s += current.time_s;
+        let errors = zpm_solver::estimate(&current.plan.zocp.ocp, &current.plan.solution);
+        history.push(iteration(&current, &errors, ph.tolerance, warm));
     }
     if status.is_none() && current.status.sqp_converged() {
         // The loop bound was reached on a converged mesh.

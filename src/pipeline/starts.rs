@@ -92,6 +92,7 @@ fn solve_start(
     checkpoint: Checkpoint,
 ) -> Result<Solve, SolverError> {
     let units = ocp::Units::of(p);
+    let mut spent_s = 0.0;
     let guess = if start.guess == GuessKind::TorqueFree {
         // Torque-free: no environment torque of any kind.
         let mut free = p.clone();
@@ -100,6 +101,7 @@ fn solve_start(
         free.disturbance_torque_nm = nalgebra::Vector3::zeros();
         let g = ocp::guess(&free, &units, GuessKind::SmoothEigenAxis, start.sense);
         let r = run_from(&free, Some(mesh.clone()), start.sense, g, settings)?;
+        spent_s = r.time_s;
         r.plan.solution.as_guess()
     } else {
         None
@@ -109,7 +111,10 @@ fn solve_start(
         checkpoint: Some(checkpoint),
         ..settings.clone()
     };
-    run_from(p, Some(mesh.clone()), start.sense, guess, &screened)
+    let mut r = run_from(p, Some(mesh.clone()), start.sense, guess, &screened)?;
+    // The torque-free solve is part of this start's cost.
+    r.time_s += spent_s;
+    Ok(r)
 }
 
 /// Solve every start on `mesh` but the mirror images `mirror_of` names,

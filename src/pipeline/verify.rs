@@ -3,8 +3,8 @@
 //! The dynamics are integrated from the boundary state `x(0)` with the
 //! solver's exact control interpolant (Lagrange polynomial through each
 //! segment's LG nodes, with steps landing on the segment boundaries where it
-//! may jump) by adaptive Dormand–Prince at rtol 1e-10, in the solver's
-//! nondimensional units. The final state is compared with the target and
+//! may jump) by adaptive Dormand–Prince at rtol [`PROPAGATION_RTOL`], in
+//! the solver's nondimensional units. The final state is compared with the target and
 //! the propagated `|h(t)|` gives the propagated peak.
 
 use nalgebra::{SVector, Vector3};
@@ -14,9 +14,17 @@ use crate::model;
 use crate::pipeline::plan::Plan;
 use crate::pipeline::propagate::{Propagation, Tolerances, integrate};
 
-/// The propagation's step budget: a ZPM of 100 orbits at rtol 1e-10
-/// takes well under a tenth of it.
+/// The propagation's step budget: a ZPM of 100 orbits at
+/// [`PROPAGATION_RTOL`] takes well under a tenth of it.
 pub const MAX_STEPS: usize = 2_000_000;
+
+/// Relative tolerance of the propagation, per component (the absolute
+/// one is a hundredth of it, in the nondimensional states). Why this
+/// tight: over a few orbits under gravity gradient the flight is unstable
+/// and amplifies the integrator's own error; on a 120° yaw over 2.3 orbits
+/// 1e-10 puts 2.7e-4 of the 1e-3 a verified path may miss by into the
+/// final MRP error, 1e-12 4e-6 (against 1e-13).
+pub const PROPAGATION_RTOL: f64 = 1e-12;
 
 /// Largest final MRP error a verified path may have.
 pub const MAX_ATTITUDE_ERROR: f64 = 1e-3;
@@ -48,6 +56,11 @@ pub struct Verification {
     pub passed: bool,
     /// Why propagation failed, if it did.
     pub failure: Option<String>,
+    /// For a reported path whose propagation misses the target: a bound on
+    /// how much open-loop flight amplifies a state error, `‖Φ(tf, 0)‖₂`
+    /// ([`crate::pipeline::sensitivity`]). Written only when computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub open_loop_amplification: Option<f64>,
 }
 
 /// Propagate a plan's control and compare with its targets; `times_s` is
@@ -72,13 +85,13 @@ pub fn verify(
     let x0 = SVector::<f64, 9>::from_fn(|i, _| x0[i]);
     let t_nd: Vec<f64> = times_s.iter().map(|t| t / u.time_s()).collect();
     let breaks = sol.breaks();
-    let f = |t: f64, x: &SVector<f64, 9>| {
-        let c = sol.control_at(t);
+    let f = |t: f64, x: &SVector<f64, 9>, segment: usize| {
+        let c = sol.control_in(segment, t);
         model::state_derivative(nd_model, t, x, &Vector3::new(c[0], c[1], c[2]))
     };
     let tol = Tolerances {
-        rtol: 1e-10,
-        atol: 1e-12,
+        rtol: PROPAGATION_RTOL,
+        atol: 1e-2 * PROPAGATION_RTOL,
         max_steps: MAX_STEPS,
     };
     let fail = |reason: String| Verification {
@@ -91,6 +104,7 @@ pub fn verify(
         steps: 0,
         passed: false,
         failure: Some(reason),
+        open_loop_amplification: None,
     };
     let (samples, steps) = match integrate(f, 0.0, x0, &t_nd, &breaks, tol, stop) {
         Propagation::Done { samples, steps } => (samples, steps),
@@ -148,5 +162,6 @@ pub fn verify(
         steps,
         passed,
         failure: None,
+        open_loop_amplification: None,
     }
 }

@@ -238,6 +238,17 @@ impl Problem {
             &mut warnings,
         )?;
         let limits = v.constraints(&spec.constraints, &scales)?;
+        if spec.objective.kind == ObjectiveKind::MomentumEnergy
+            && spec.constraints.torque_max_nm.is_none()
+        {
+            warnings.push(
+                "objective.kind momentum-energy without constraints.torque_max_Nm: nothing \
+                 bounds the torque, so the optimum trades momentum into the station's rates \
+                 impulsively at the ends, which no mesh resolves; set \
+                 constraints.torque_max_Nm"
+                    .to_string(),
+            );
+        }
         let nodes_per_segment =
             v.mesh(&spec.transcription, orbit_rate_rad_s * maneuver.duration_s)?;
         let (error_tolerance, max_nodes) =

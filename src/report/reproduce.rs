@@ -133,8 +133,8 @@ fn falls_with_n(rows: &[StudyRow]) -> String {
             .filter(|r| r.problem == *n)
             .map(|r| r.final_attitude_error)
             .collect();
-        // Below 1e-9 the error is at the propagation's own accuracy
-        // (rtol 1e-10) and no longer measures the mesh.
+        // Below 1e-9 (a thousand times the propagation's rtol, which
+        // unstable flight amplifies) the error no longer measures the mesh.
         if e.windows(2)
             .all(|w| w[1] < w[0] || w[0].max(w[1]) < PROPAGATION_FLOOR)
         {

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use serde_json::json;
 
 use crate::pipeline::refine::PresolveStage;
+use crate::pipeline::verify::MAX_ATTITUDE_ERROR;
 use crate::pipeline::{Solve, SolveStatus};
 
 /// The summary (also the `--json` output).
@@ -82,6 +83,15 @@ fn headline(r: &Solve) -> String {
         SolveStatus::NotVerified => {
             "converged, but propagation misses the target: NOT verified".to_string()
         }
+        SolveStatus::MeshBudget => format!(
+            "converged and verified by propagation, but NOT mesh-converged: the refinement's \
+             budget (transcription.max_nodes {}, at most {} meshes) ran out with a segment's \
+             collocation error {:.1e} above the tolerance {:.0e}",
+            r.problem.max_nodes,
+            crate::pipeline::refine::MAX_MESH_ITERATIONS,
+            last_mesh_error(r),
+            r.mesh_history.last().map_or(f64::NAN, |m| m.tolerance)
+        ),
         SolveStatus::PeakAboveLimit => format!(
             "no path within the momentum limit {:.3} N·m·s: the minimum-peak optimum without it \
              (converged, verified; the path below) needs {:.3} N·m·s",
@@ -95,6 +105,11 @@ fn headline(r: &Solve) -> String {
         ),
         _ => format!("did NOT converge ({})", s.status.as_str()),
     }
+}
+
+/// The largest segment error of the last mesh (NaN without a history).
+fn last_mesh_error(r: &Solve) -> f64 {
+    r.mesh_history.last().map_or(f64::NAN, |m| m.max_error)
 }
 
 /// The hardware verdict when the problem names `cmg.h0_Nms`.
@@ -166,11 +181,22 @@ fn path_lines(r: &Solve) -> String {
             r.plan.zocp.mesh.total_nodes(),
             r.problem.max_nodes
         );
+    } else if let Some(g) = v.open_loop_amplification.filter(|g| {
+        r.status == SolveStatus::NotVerified && g * last_mesh_error(r) > MAX_ATTITUDE_ERROR
+    }) {
+        let _ = writeln!(
+            t,
+            "  hint                open-loop flight of this control is unstable: ‖Φ(tf, 0)‖ = {g:.1e} bounds \
+             how much a state error early in the path grows by the end, enough to turn the path's \
+             collocation error (at most {:.1e} per segment) into the miss; shorten the maneuver or fly it \
+             with feedback",
+            last_mesh_error(r),
+        );
     } else if r.status == SolveStatus::NotVerified {
         let _ = writeln!(
             t,
             "  hint                the collocated path is not accurate enough for open-loop \
-             propagation; try more nodes, e.g. --nodes {} (`zpm check` does so by itself)",
+             propagation; try more nodes, e.g. --nodes {}",
             (4 * r.plan.zocp.mesh.total_nodes()).min(crate::problem::NODES_RANGE.1)
         );
     }
