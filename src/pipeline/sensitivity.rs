@@ -15,8 +15,8 @@ use num_dual::{DualVec, jacobian};
 
 use crate::model;
 use crate::pipeline::plan::Plan;
-use crate::pipeline::propagate::{Propagation, Tolerances, integrate};
-use crate::pipeline::verify::{MAX_STEPS, PROPAGATION_RTOL};
+use crate::pipeline::propagate::{Propagation, integrate};
+use crate::pipeline::verify;
 
 /// State plus its 9 × 9 transition matrix, column by column.
 const AUGMENTED: usize = 9 + 81;
@@ -27,9 +27,8 @@ pub fn amplification(plan: &Plan, tf_nd: f64, stop: &dyn Fn() -> bool) -> Option
     let nd_model = &plan.zocp.ocp.functions.functions.model;
     let sol = &plan.solution;
     let mut y0 = SVector::<f64, AUGMENTED>::zeros();
-    for (i, v) in plan.zocp.ocp.initial_state.iter().take(9).enumerate() {
-        y0[i] = v.unwrap_or(0.0);
-    }
+    y0.fixed_rows_mut::<9>(0)
+        .copy_from(&verify::initial_state(plan));
     for i in 0..9 {
         y0[9 + 10 * i] = 1.0;
     }
@@ -45,20 +44,41 @@ pub fn amplification(plan: &Plan, tf_nd: f64, stop: &dyn Fn() -> bool) -> Option
         dy.as_mut_slice()[9..].copy_from_slice(phi_dot.as_slice());
         dy
     };
-    let tol = Tolerances {
-        rtol: PROPAGATION_RTOL,
-        atol: 1e-2 * PROPAGATION_RTOL,
-        max_steps: MAX_STEPS,
-    };
-    match integrate(f, 0.0, y0, &[tf_nd], &sol.breaks(), tol, stop) {
+    match integrate(
+        f,
+        0.0,
+        y0,
+        &[tf_nd],
+        &sol.breaks(),
+        verify::tolerances(),
+        stop,
+    ) {
         Propagation::Done { samples, .. } => {
             let last = samples.last()?;
             let phi = SMatrix::<f64, 9, 9>::from_column_slice(&last.as_slice()[9..]);
-            let s = phi.singular_values().max();
-            s.is_finite().then_some(s)
+            spectral_norm(&phi)
         }
         Propagation::Failed { .. } => None,
     }
+}
+
+/// SVD sweeps allowed before giving up (it takes a few dozen on a 9 × 9).
+const SVD_MAX_SWEEPS: usize = 1000;
+
+/// `‖m‖₂`, or `None` for a matrix that is not finite or whose SVD does not
+/// converge; scaled by its largest entry first so that no product
+/// overflows (nalgebra's SVD loops forever on non-finite input).
+fn spectral_norm(m: &SMatrix<f64, 9, 9>) -> Option<f64> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let scale = m.amax();
+    if scale == 0.0 {
+        return Some(0.0);
+    }
+    let svd = (m / scale).try_svd(false, false, f64::EPSILON, SVD_MAX_SWEEPS)?;
+    let s = svd.singular_values.max() * scale;
+    s.is_finite().then_some(s)
 }
 
 #[cfg(test)]
@@ -90,17 +110,13 @@ mod tests {
 
         let nd_model = &plan.zocp.ocp.functions.functions.model;
         let sol = &plan.solution;
-        let x0 = SVector::<f64, 9>::from_fn(|i, _| plan.zocp.ocp.initial_state[i].unwrap_or(0.0));
+        let x0 = verify::initial_state(plan);
         let f = |t: f64, x: &SVector<f64, 9>, segment: usize| {
             let c = sol.control_in(segment, t);
             model::state_derivative(nd_model, t, x, &Vector3::new(c[0], c[1], c[2]))
         };
-        let tol = Tolerances {
-            rtol: 1e-12,
-            atol: 1e-14,
-            max_steps: MAX_STEPS,
-        };
         let breaks = sol.breaks();
+        let tol = verify::tolerances();
         let end = |x: SVector<f64, 9>| match integrate(f, 0.0, x, &[tf], &breaks, tol, &|| false) {
             Propagation::Done { samples, .. } => samples[0],
             Propagation::Failed { reason, .. } => panic!("propagation failed: {reason}"),
@@ -119,5 +135,20 @@ mod tests {
             (g_fd / g - 1.0).abs() < 1e-5,
             "‖Φ‖ {g:e} from the variational equation, {g_fd:e} from differences"
         );
+    }
+
+    /// A transition matrix that overflowed has no norm (not a hang), and
+    /// one with entries near the top of the range keeps its exact norm.
+    #[test]
+    fn the_norm_of_an_overflowed_or_huge_matrix() {
+        let mut m = SMatrix::<f64, 9, 9>::zeros();
+        m[(0, 0)] = f64::NAN;
+        assert_eq!(spectral_norm(&m), None);
+        m[(0, 0)] = f64::INFINITY;
+        assert_eq!(spectral_norm(&m), None);
+        let big = SMatrix::<f64, 9, 9>::identity() * 1e300;
+        let s = spectral_norm(&big).expect("a finite norm");
+        assert!((s / 1e300 - 1.0).abs() < 1e-14, "{s:e}");
+        assert_eq!(spectral_norm(&SMatrix::zeros()), Some(0.0));
     }
 }

@@ -63,6 +63,24 @@ pub struct Verification {
     pub open_loop_amplification: Option<f64>,
 }
 
+/// The plan's initial state `x(0)` (solver units; the problem fixes all
+/// nine entries, so the 0 for a free one is never read).
+pub fn initial_state(plan: &Plan) -> SVector<f64, 9> {
+    let x0 = &plan.zocp.ocp.initial_state;
+    SVector::<f64, 9>::from_fn(|i, _| x0.get(i).copied().flatten().unwrap_or(0.0))
+}
+
+/// The propagation tolerances of every verification: relative
+/// [`PROPAGATION_RTOL`], absolute a hundredth of it (states are O(1) in
+/// solver units).
+pub fn tolerances() -> Tolerances {
+    Tolerances {
+        rtol: PROPAGATION_RTOL,
+        atol: 1e-2 * PROPAGATION_RTOL,
+        max_steps: MAX_STEPS,
+    }
+}
+
 /// Propagate a plan's control and compare with its targets; `times_s` is
 /// the dense grid (s), `planned_h` the planned `|h|` there (N·m·s); the
 /// propagation stops early when `stop` holds (a spent time budget).
@@ -75,25 +93,14 @@ pub fn verify(
     let u = &plan.zocp.units;
     let nd_model = &plan.zocp.ocp.functions.functions.model;
     let sol = &plan.solution;
-    let x0: Vec<f64> = plan
-        .zocp
-        .ocp
-        .initial_state
-        .iter()
-        .map(|v| v.unwrap_or(0.0))
-        .collect();
-    let x0 = SVector::<f64, 9>::from_fn(|i, _| x0[i]);
+    let x0 = initial_state(plan);
     let t_nd: Vec<f64> = times_s.iter().map(|t| t / u.time_s()).collect();
     let breaks = sol.breaks();
     let f = |t: f64, x: &SVector<f64, 9>, segment: usize| {
         let c = sol.control_in(segment, t);
         model::state_derivative(nd_model, t, x, &Vector3::new(c[0], c[1], c[2]))
     };
-    let tol = Tolerances {
-        rtol: PROPAGATION_RTOL,
-        atol: 1e-2 * PROPAGATION_RTOL,
-        max_steps: MAX_STEPS,
-    };
+    let tol = tolerances();
     let fail = |reason: String| Verification {
         final_attitude_error: f64::NAN,
         final_attitude_error_deg: f64::NAN,

@@ -178,16 +178,53 @@ fn push_block(
         let psd = if !convexify || zero {
             sub
         } else {
-            let eig = sub.symmetric_eigen();
-            let clipped = eig.eigenvalues.map(|l| l.max(0.0));
-            &eig.eigenvectors
-                * nalgebra::DMatrix::from_diagonal(&clipped)
-                * eig.eigenvectors.transpose()
+            psd_part(sub)
         };
         for a in 0..m {
             for b in a..m {
                 vals.push(psd[(a, b)]);
             }
         }
+    }
+}
+
+/// Jacobi sweeps allowed to one block's eigen-decomposition (a few dozen
+/// suffice on the model's blocks).
+const EIGEN_MAX_SWEEPS: usize = 1000;
+
+/// The positive semidefinite part of a symmetric block (negative
+/// eigenvalues clipped to 0); a block that is not finite, or whose
+/// decomposition does not converge, gives 0 (the safe convex model),
+/// because nalgebra's unbounded `symmetric_eigen` never returns on NaN.
+fn psd_part(sub: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
+    let m = sub.nrows();
+    if !sub.iter().all(|v| v.is_finite()) {
+        return nalgebra::DMatrix::zeros(m, m);
+    }
+    match sub.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_SWEEPS) {
+        Some(eig) => {
+            let clipped = eig.eigenvalues.map(|l| l.max(0.0));
+            &eig.eigenvectors
+                * nalgebra::DMatrix::from_diagonal(&clipped)
+                * eig.eigenvectors.transpose()
+        }
+        None => nalgebra::DMatrix::zeros(m, m),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An indefinite block loses its negative eigenvalue; a block with a
+    /// NaN gives 0 at once instead of an endless eigen-iteration.
+    #[test]
+    fn the_psd_part_clips_and_survives_nan() {
+        let a = nalgebra::DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        let p = psd_part(a);
+        let expect = nalgebra::DMatrix::from_element(2, 2, 1.5);
+        assert!((p - expect).amax() < 1e-14);
+        let bad = nalgebra::DMatrix::from_row_slice(2, 2, &[f64::NAN, 0.0, 0.0, 1.0]);
+        assert_eq!(psd_part(bad), nalgebra::DMatrix::zeros(2, 2));
     }
 }
