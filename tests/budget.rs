@@ -86,7 +86,8 @@ fn implausible_values_are_refused_at_once() {
 
 /// Legal but unusual: 48 orbits at 0.05 rad/s (a warning each for the
 /// rate and the duration) and a uniformly huge station solve to an honest
-/// non-convergence, exit 1.
+/// non-convergence, exit 1 (the huge one once hung in an SVD of its
+/// overflowed transition matrix).
 #[test]
 fn unusual_values_solve_to_an_honest_status() {
     let dir = tmp("unusual");
@@ -99,10 +100,14 @@ fn unusual_values_solve_to_an_honest_status() {
     );
     for f in [fast, huge] {
         let out_dir = dir.join("out");
+        // A minute is enough to show the status is honest; the 47.7-orbit
+        // case would otherwise run for most of the default 300 s budget.
         let out = zpm(&[
             "solve",
             f.to_str().unwrap(),
             "--json",
+            "--time-limit",
+            "60",
             "--out",
             out_dir.to_str().unwrap(),
         ]);

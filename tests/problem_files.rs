@@ -287,3 +287,19 @@ fn full_turn_maps_to_identity_in_the_principal_set() {
     let p = Problem::from_json_str(Path::new("turn.json"), text).unwrap();
     assert!(p.maneuver.sigma_f.norm() < 1e-12);
 }
+
+/// The peer's probe problems (`bench/peer/probes/`) stay valid problem
+/// files as the schema changes: each loads without an error.
+#[test]
+fn peer_probes_are_valid_problem_files() {
+    let mut n = 0;
+    for e in std::fs::read_dir(root().join("bench/peer/probes")).unwrap() {
+        let p = e.unwrap().path();
+        let text = std::fs::read_to_string(&p).unwrap();
+        if let Err(err) = Problem::from_json_str(&p, &text) {
+            panic!("{}: {err}", p.display());
+        }
+        n += 1;
+    }
+    assert!(n >= 10, "{n} probes");
+}

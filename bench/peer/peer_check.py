@@ -165,7 +165,42 @@ def mrp_from_dcm(c):
     return np.array(q[1:]) * sgn / (1 + q[0] * sgn)
 
 
+class NotModelled(Exception):
+    """A problem-file key this peer does not model: the problem is skipped
+    (a row saying so), never compared against a different problem."""
+
+
+# Keys the peer NLP leaves out; a file that sets one is not compared.
+NOT_MODELLED = (("environment", "aero_torque_Nm"),)
+
+
+def check_modelled(spec):
+    for section, key in NOT_MODELLED:
+        if (spec.get(section) or {}).get(key) is not None:
+            raise NotModelled(f"{section}.{key} is not modelled by the peer")
+
+
+def attitude_mrp(att):
+    """Principal MRP of a problem-file attitude ({"quaternion": [q0..q3]},
+    scalar first, or {"mrp": [...]}; docs/problem-file.md, maneuver)."""
+    if att.get("mrp") is not None:
+        return np.asarray(att["mrp"], float)
+    q = np.asarray(att["quaternion"], float)
+    q = q / np.linalg.norm(q)
+    if q[0] < 0:
+        q = -q
+    return q[1:] / (1 + q[0])
+
+
+def per_axis(v):
+    """A limit given as one number or per body axis, as three numbers."""
+    if v is None:
+        return None
+    return np.asarray(v if isinstance(v, list) else [v, v, v], float)
+
+
 def resolve_problem(spec):
+    check_modelled(spec)
     orb = spec["orbit"]
     if orb.get("rate_rad_s") is not None:
         n = float(orb["rate_rad_s"])
@@ -177,21 +212,29 @@ def resolve_problem(spec):
     J = np.asarray(J, float)
     jref = np.trace(J) / 3.0
     man = spec["maneuver"]
-    ax = man["axis"]
-    if isinstance(ax, str):
-        e = np.eye(3)[{"roll": 0, "pitch": 1, "yaw": 2}[ax]]
+    if man.get("initial_attitude") is not None:
+        sigma0 = attitude_mrp(man["initial_attitude"])
     else:
-        e = np.asarray(ax, float)
-        e = e / np.linalg.norm(e)
-    phi = math.radians(float(man["angle_deg"]))
-    sigma0 = np.asarray(man.get("initial_mrp", [0, 0, 0]), float)
-    sigma_f = mrp_from_dcm(axis_angle_dcm(e, phi) @ dcm_np(sigma0))
+        sigma0 = np.asarray(man.get("initial_mrp", [0, 0, 0]), float)
+    if man.get("final_attitude") is not None:
+        sigma_f = attitude_mrp(man["final_attitude"])
+    else:
+        ax = man["axis"]
+        if isinstance(ax, str):
+            e = np.eye(3)[{"roll": 0, "pitch": 1, "yaw": 2}[ax]]
+        else:
+            e = np.asarray(ax, float)
+            e = e / np.linalg.norm(e)
+        phi = math.radians(float(man["angle_deg"]))
+        sigma_f = mrp_from_dcm(axis_angle_dcm(e, phi) @ dcm_np(sigma0))
     env = spec.get("environment", {}) or {}
     obj = spec.get("objective", {}) or {}
     kind = obj.get("kind", "peak-momentum")
     wu = obj.get("torque_weight_per_Nm")
     if wu is None:
         wu = 1e-3 / (jref * n * n)
+    w0 = man.get("initial_rate_rad_s")
+    wf = man.get("final_rate_rad_s")
     cons = spec.get("constraints", {}) or {}
     return {
         "n": n,
@@ -207,9 +250,16 @@ def resolve_problem(spec):
         "w_Nm": np.asarray(env.get("disturbance_torque_Nm", [0, 0, 0]), float),
         "kind": kind,
         "wu": float(wu),
+        "wp_per_s": float(obj.get("peak_weight_per_s", 0.1)),
+        "we": float(obj.get("energy_weight", 1.0)),
+        "omega0_rad_s": None if w0 is None else np.asarray(w0, float),
+        "omegaf_rad_s": None if wf is None else np.asarray(wf, float),
         "mrp_max": float(cons.get("mrp_norm_max", 1.0) if cons.get("mrp_norm_max") is not None else 1.0),
         "torque_max_Nm": cons.get("torque_max_Nm"),
-        "rate_max_rad_s": cons.get("rate_max_rad_s"),
+        "rate_max_rad_s": per_axis(cons.get("rate_max_rad_s")),
+        "momentum_component_max_Nms": per_axis(cons.get("momentum_component_max_Nms")),
+        "momentum_rate_max_Nm": cons.get("momentum_rate_max_Nm"),
+        "quaternion_vector_max": cons.get("quaternion_vector_max"),
         "momentum_max_Nms": cons.get("momentum_max_Nms"),
     }
 
@@ -328,6 +378,16 @@ class Nlp:
         self.uunit = jref * n * n  # N m per unit torque
         self.model = Model(prob["J"] / jref, prob["gg"], prob["w_Nm"] / self.uunit)
         self.eps = prob["wu"] * self.uunit
+        # SI unit of the nondimensional objective (docs/problem-file.md,
+        # objective): N·m·s for the peak, N²·m²·s for the torque integrals,
+        # N²·m²·s³ for the momentum integral.
+        self.obj_unit = {
+            "peak-momentum": self.hunit,
+            "torque-energy": self.uunit**2 / n,
+            "peak-squared-energy": self.uunit**2 / n,
+            "momentum-energy": self.hunit**2 / n,
+        }[prob["kind"]]
+        self.has_peak = prob["kind"] in ("peak-momentum", "peak-squared-energy")
         m = mesh
         nx, nu = 9, 3
         X = ca.SX.sym("X", nx, m.npts)
@@ -336,7 +396,7 @@ class Nlp:
         self.nX, self.nU = nx * m.npts, nu * m.N
         w = ca.vertcat(ca.vec(X), ca.vec(U), p)
 
-        peak = prob["kind"] == "peak-momentum"
+        peak = self.has_peak
         g, lbg, ubg = [], [], []
         J = 0
         for s, seg in enumerate(m.segs):
@@ -352,6 +412,8 @@ class Nlp:
                     run = xk[6] ** 2 + xk[7] ** 2 + xk[8] ** 2
                 elif prob["kind"] == "torque-energy":
                     run = u2
+                elif prob["kind"] == "peak-squared-energy":
+                    run = prob["we"] * u2
                 else:
                     run = self.eps * u2
                 J = J + m.hs[s] / 2 * seg.w[k] * run
@@ -367,25 +429,33 @@ class Nlp:
             g.append(qd)
             lbg += [0.0] * nx
             ubg += [0.0] * nx
-        if peak:
+        if prob["kind"] == "peak-momentum":
             J = J + p
+        elif prob["kind"] == "peak-squared-energy":
+            # w_p p² in N²·m²·s over obj_unit: (w_p / n) p̄²
+            J = J + prob["wp_per_s"] / n * p * p
 
         # bounds: all free, then boundary conditions as fixed bounds
         lbx = -np.inf * np.ones(w.shape[0])
         ubx = np.inf * np.ones(w.shape[0])
-        x0f = np.concatenate([prob["sigma0"], np.array(orbit_rate_body(list(prob["sigma0"]))),
-                              prob["h0_Nms"] / self.hunit])
+        w0 = (np.array(orbit_rate_body(list(prob["sigma0"]))) if prob["omega0_rad_s"] is None
+              else prob["omega0_rad_s"] / n)
+        x0f = np.concatenate([prob["sigma0"], w0, prob["h0_Nms"] / self.hunit])
         fixed0 = [True] * 9
-        xTf = np.concatenate([sigma_T, np.array(orbit_rate_body(list(sigma_T))),
+        wT = (np.array(orbit_rate_body(list(sigma_T))) if prob["omegaf_rad_s"] is None
+              else prob["omegaf_rad_s"] / n)
+        xTf = np.concatenate([sigma_T, wT,
                               (prob["hf_Nms"] / self.hunit) if prob["hf_Nms"] is not None else np.zeros(3)])
         fixedT = [True] * 6 + [prob["hf_Nms"] is not None] * 3
         self.x0 = x0f
         self.xT = xTf
-        if prob["rate_max_rad_s"] is not None:
-            wb = float(prob["rate_max_rad_s"]) / n
-            for j in range(m.npts):
-                for i in range(3, 6):
-                    lbx[9 * j + i], ubx[9 * j + i] = -wb, wb
+        # per-axis bounds at every state point (the fixed ends are set below)
+        for first, lim, unit in ((3, prob["rate_max_rad_s"], n),
+                                 (6, prob["momentum_component_max_Nms"], self.hunit)):
+            if lim is not None:
+                for j in range(m.npts):
+                    for i in range(3):
+                        lbx[9 * j + first + i], ubx[9 * j + first + i] = -lim[i] / unit, lim[i] / unit
         for i in range(9):
             lbx[i] = ubx[i] = x0f[i]
             if fixedT[i]:
@@ -418,6 +488,26 @@ class Nlp:
                     g.append(hh)
                     lbg.append(-np.inf)
                     ubg.append((hmax / self.hunit) ** 2)
+        # path inequalities at the collocation nodes, normalised by their bound
+        hdot_max = prob["momentum_rate_max_Nm"]
+        qmax = prob["quaternion_vector_max"]
+        for s_, seg in enumerate(m.segs):
+            for k in range(seg.n):
+                xk = X[:, m.node_idx[s_][k]]
+                uk = U[:, m.ctrl_idx[s_][k]]
+                if hdot_max is not None:
+                    hd = -uk - ca.cross(xk[3:6], xk[6:9])
+                    b2 = (hdot_max / self.uunit) ** 2
+                    g.append((ca.sumsqr(hd) - b2) / b2)
+                    lbg.append(-np.inf)
+                    ubg.append(0.0)
+                if qmax is not None:
+                    qv = 2 * xk[0:3] / (1 + ca.sumsqr(xk[0:3]))
+                    for i in range(3):
+                        if qmax[i] < 1:
+                            g.append((qv[i] ** 2 - qmax[i] ** 2) / qmax[i] ** 2)
+                            lbg.append(-np.inf)
+                            ubg.append(0.0)
         if prob["torque_max_Nm"] is not None:
             for c in range(m.N):
                 g.append(ca.sumsqr(U[:, c]))
@@ -506,7 +596,7 @@ def propagate(nlp, X, U):
     s_end = x[0:3]
     shadow = -s_end / max(float(np.dot(s_end, s_end)), 1e-300)
     att_err = min(np.linalg.norm(s_end - sf), np.linalg.norm(shadow - sf))
-    rate_err = np.linalg.norm(x[3:6] - np.array(orbit_rate_body(list(sf)))) * nlp.prob["n"]
+    rate_err = np.linalg.norm(x[3:6] - nlp.xT[3:6]) * nlp.prob["n"]
     return {"ok": True, "peak_Nms": float(np.max(hn)) * nlp.hunit, "final_attitude_error": float(att_err),
             "final_rate_error_rad_s": float(rate_err), "fevals": fevals}
 
@@ -523,7 +613,7 @@ def evaluate(nlp, z):
     jmax = int(np.argmax(hn_pts))
     mid = m.eval_state(X, m.T / 2)
     out = {
-        "objective_Nms": f * nlp.hunit,
+        "objective_Nms": f * nlp.obj_unit,
         "p_Nms": p * nlp.hunit,
         "peak_nodes_Nms": float(hn_pts.max()) * nlp.hunit,
         "peak_dense_Nms": float(hn_d.max()) * nlp.hunit,
@@ -536,7 +626,7 @@ def evaluate(nlp, z):
         # direction (< 0: the path first turns away from sigma(T))
         "sigma_along_target_min": float((X[:, 0:3] @ (nlp.xT[0:3] / max(np.linalg.norm(nlp.xT[0:3]), 1e-300))).min()),
         "h_final_Nms": [float(v) * nlp.hunit for v in X[m.final_idx, 6:9]],
-        "torque_integral_Nms": (f - (p if nlp.prob["kind"] == "peak-momentum" else 0.0)) * nlp.hunit,
+        "torque_integral_Nms": ((f - p) * nlp.hunit if nlp.prob["kind"] == "peak-momentum" else None),
     }
     pr = propagate(nlp, X, U)
     out["propagation"] = pr
@@ -554,7 +644,7 @@ def start_from_zpm(nlp, traj):
     st, ct = traj["states"], traj["controls"]
     X = np.hstack([np.array(st["sigma"]), np.array(st["omega_rad_s"]) / n, np.array(st["h_Nms"]) / nlp.hunit])
     U = np.array(ct["u_Nm"]) / nlp.uunit
-    p = float(np.linalg.norm(X[:, 6:9], axis=1).max()) if nlp.prob["kind"] == "peak-momentum" else 0.0
+    p = float(np.linalg.norm(X[:, 6:9], axis=1).max()) if nlp.has_peak else 0.0
     return nlp.pack(X, U, p)
 
 
@@ -569,7 +659,7 @@ def start_linear_mrp(nlp):
         w = wo + 16 * np.array(gmat_t_vec(list(s), list(sdot))) / (1 + s @ s) ** 2
         X[j] = np.concatenate([s, w, nlp.x0[6:9]])
     U = np.zeros((m.N, 3))
-    p = float(np.linalg.norm(nlp.x0[6:9])) if nlp.prob["kind"] == "peak-momentum" else 0.0
+    p = float(np.linalg.norm(nlp.x0[6:9])) if nlp.has_peak else 0.0
     return nlp.pack(X, U, p)
 
 
@@ -591,7 +681,7 @@ def solve_ipopt(nlp, z0):
     ft, eqt, int_ = nlp.violation(zt)
     res = {
         "tight_polish": {"status": stt.get("return_status"), "iterations": int(stt.get("iter_count", -1)),
-                         "objective_Nms": ft * nlp.hunit, "max_eq_violation": eqt, "max_ineq_violation": int_},
+                         "objective_Nms": ft * nlp.obj_unit, "max_eq_violation": eqt, "max_ineq_violation": int_},
         "status": st.get("return_status"),
         "success": bool(st.get("success")),
         "iterations": int(st.get("iter_count", -1)),
@@ -677,7 +767,7 @@ def one_problem(path, args):
     # zpm's own point inside the peer NLP: same transcription?
     za = start_from_zpm(nlp, traj)
     f, eqv, inv = nlp.violation(za)
-    rec["ours"]["in_peer_nlp"] = {"objective_Nms": f * nlp.hunit, "max_eq_violation": eqv,
+    rec["ours"]["in_peer_nlp"] = {"objective_Nms": f * nlp.obj_unit, "max_eq_violation": eqv,
                                   "max_ineq_violation": inv}
     rec["ipopt"] = {}
     try:  # diagnostic: does IPOPT, warm-started, stay at zpm's point?
@@ -689,7 +779,7 @@ def one_problem(path, args):
         Xw = nlp.unpack(zw)[0]
         rec["ipopt_diagnostics"] = {"warm_from_zpm": {
             "status": st.get("return_status"), "iterations": int(st.get("iter_count", -1)),
-            "objective_Nms": fw * nlp.hunit, "peak_nodes_Nms": float(np.linalg.norm(Xw[:, 6:9], axis=1).max()) * nlp.hunit,
+            "objective_Nms": fw * nlp.obj_unit, "peak_nodes_Nms": float(np.linalg.norm(Xw[:, 6:9], axis=1).max()) * nlp.hunit,
             "max_eq_violation": eqw, "max_ineq_violation": inw,
             "max_change_from_zpm": float(np.abs(zw - za).max()), "wall_s": float(st.get("t_wall_total", float("nan")))}}
     except Exception as exc:
@@ -724,7 +814,9 @@ def write_md(records, path, argv):
     L.append("# Peer cross-check: zpm vs CasADi + IPOPT on zpm's final LG mesh\n")
     L.append(f"Generated by `bench/peer/peer_check.py` ({time.strftime('%Y-%m-%d %H:%M:%S')}); "
              f"casadi {ca.__version__}, numpy {np.__version__}. Command: `{' '.join(argv)}`.\n")
-    L.append("Objectives and peaks in N·m·s. IPOPT: tol 1e-8, MUMPS, otherwise default options. "
+    L.append("Peaks in N·m·s; objectives in their kind's SI unit (N·m·s for peak-momentum, "
+             "N²·m²·s for torque-energy and peak-squared-energy, N²·m²·s³ for momentum-energy; "
+             "docs/problem-file.md). Files that set a key the peer does not model are listed as not compared. IPOPT: tol 1e-8, MUMPS, otherwise default options. "
              "Start a = zpm's solution, b = linear MRP interpolation. "
              "`t_ipopt` = IPOPT wall time of the second (hot) solve from start a / b; "
              "`t_zpm` = zpm's `solver.time_s` (all starts, all meshes). "
@@ -818,6 +910,8 @@ def main(argv=None):
         t = time.perf_counter()
         try:
             rec = one_problem(path, args)
+        except NotModelled as exc:
+            rec = {"problem": os.path.splitext(os.path.basename(path))[0], "error": f"not compared: {exc}"}
         except Exception as exc:
             rec = {"problem": os.path.splitext(os.path.basename(path))[0], "error": f"{type(exc).__name__}: {exc}",
                    "traceback": traceback.format_exc()}

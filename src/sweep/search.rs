@@ -127,6 +127,11 @@ pub fn run(
     let (mut good, mut bad, mut best) = (easy, hard, r_easy);
     while (good - bad).abs() > search.tolerance {
         let mid = 0.5 * (good + bad);
+        // Adjacent doubles: a tolerance below their spacing cannot be met,
+        // and bisecting further would probe the same value for ever.
+        if mid == good || mid == bad {
+            break;
+        }
         let Some((ok, r)) = probe(mid)? else {
             return Ok(None);
         };
