@@ -62,8 +62,9 @@ pub fn amplification(plan: &Plan, tf_nd: f64, stop: &dyn Fn() -> bool) -> Option
     }
 }
 
-/// SVD sweeps allowed before giving up (it takes a few dozen on a 9 × 9).
-const SVD_MAX_SWEEPS: usize = 1000;
+/// Implicit QR iterations the SVD may take before giving up (a 9 × 9
+/// takes a few dozen).
+const SVD_MAX_ITERATIONS: usize = 1000;
 
 /// `‖m‖₂`, or `None` for a matrix that is not finite or whose SVD does not
 /// converge; scaled by its largest entry first so that no product
@@ -76,7 +77,7 @@ fn spectral_norm(m: &SMatrix<f64, 9, 9>) -> Option<f64> {
     if scale == 0.0 {
         return Some(0.0);
     }
-    let svd = (m / scale).try_svd(false, false, f64::EPSILON, SVD_MAX_SWEEPS)?;
+    let svd = (m / scale).try_svd(false, false, f64::EPSILON, SVD_MAX_ITERATIONS)?;
     let s = svd.singular_values.max() * scale;
     s.is_finite().then_some(s)
 }

@@ -188,9 +188,9 @@ fn push_block(
     }
 }
 
-/// Jacobi sweeps allowed to one block's eigen-decomposition (a few dozen
-/// suffice on the model's blocks).
-const EIGEN_MAX_SWEEPS: usize = 1000;
+/// Implicit QR iterations allowed to one block's eigen-decomposition (a
+/// few per eigenvalue suffice on the model's blocks).
+const EIGEN_MAX_ITERATIONS: usize = 1000;
 
 /// The positive semidefinite part of a symmetric block (negative
 /// eigenvalues clipped to 0); a block that is not finite, or whose
@@ -201,7 +201,7 @@ fn psd_part(sub: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
     if !sub.iter().all(|v| v.is_finite()) {
         return nalgebra::DMatrix::zeros(m, m);
     }
-    match sub.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_SWEEPS) {
+    match sub.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS) {
         Some(eig) => {
             let clipped = eig.eigenvalues.map(|l| l.max(0.0));
             &eig.eigenvectors
