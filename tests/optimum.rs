@@ -116,13 +116,133 @@ fn the_early_turn_basin_is_found_with_gravity_gradient() {
         p.refine = false;
         let r = pipeline::run(p, None, false).unwrap();
         let chosen = r.starts.iter().find(|s| s.chosen).unwrap();
-        assert_eq!(chosen.start.guess, GuessKind::EarlyEigenAxis, "{name}");
+        let early = r
+            .starts
+            .iter()
+            .find(|s| s.start.guess == GuessKind::EarlyEigenAxis)
+            .unwrap();
+        assert!(early.status.sqp_converged(), "{name}: {early:?}");
         assert!(chosen.status.sqp_converged(), "{name}: {chosen:?}");
+        // The early turn's basin, or one no higher (a via start may reach
+        // a neighbouring optimum of the same basin).
+        assert!(
+            chosen.objective <= early.objective * (1.0 + 1e-6),
+            "{name}: {chosen:?} above the early turn {early:?}"
+        );
         let eigen = &r.starts[0];
         assert!(
-            eigen.objective > 1.10 * chosen.objective,
-            "{name}: the basins moved: {eigen:?} against {chosen:?}"
+            eigen.objective > 1.10 * early.objective,
+            "{name}: the basins moved: {eigen:?} against {early:?}"
         );
+    }
+}
+
+/// A 180° turn about the skew axis (−1, 0.3, −0.2) with gravity gradient
+/// (`bench/peer/probes/skew180_gg.json`): every eigen-axis and linear-MRP
+/// start ends above 2.0·10³ on the first mesh, and IPOPT, polished from
+/// a point it wandered to from our former answer (2.07·10³), found a
+/// propagation-verified optimum of 753.64 on that answer's final mesh
+/// (bench/peer). The start through the yaw half turn must reach a basin
+/// at least as low, verified.
+#[test]
+fn a_skew_half_turn_finds_the_basin_through_a_half_turn() {
+    let p = Problem::load(&root().join("bench/peer/probes/skew180_gg.json")).unwrap();
+    let r = pipeline::run(p, None, false).unwrap();
+    assert_eq!(r.status, SolveStatus::Converged);
+    let objective = r.plan.solution.objective;
+    assert!(objective <= 753.64 * 1.005, "{objective}");
+    let chosen = r.starts.iter().find(|s| s.chosen).unwrap();
+    assert!(
+        matches!(
+            chosen.start.guess,
+            GuessKind::ViaRoll | GuessKind::ViaPitch | GuessKind::ViaYaw
+        ),
+        "{chosen:?}"
+    );
+    let eigen = r
+        .starts
+        .iter()
+        .filter(|s| {
+            !matches!(
+                s.start.guess,
+                GuessKind::ViaRoll | GuessKind::ViaPitch | GuessKind::ViaYaw
+            )
+        })
+        .map(|s| s.objective)
+        .fold(f64::INFINITY, f64::min);
+    assert!(eigen > 2.0 * objective, "{eigen} against {objective}");
+}
+
+/// The via guesses start at `σ₀`, are at the half turn at half time, end
+/// on the sense's target, and from the LVLH frame run continuously in MRPs
+/// inside `|σ| ≤ 1`; a half turn that is the target is not a via start.
+#[test]
+fn the_via_guesses_pass_through_their_half_turn() {
+    for file in [
+        "bench/peer/probes/skew180_gg.json",
+        "problems/roll90_gg.json",
+        "problems/iss/iss_180.json",
+    ] {
+        via_guesses_pass_through_their_half_turn(&root().join(file));
+    }
+    let yaw = Problem::load(&root().join("problems/yaw180_gg.json")).unwrap();
+    let kinds: Vec<GuessKind> = ocp::starts(&yaw).iter().map(|s| s.guess).collect();
+    assert!(kinds.contains(&GuessKind::ViaRoll) && !kinds.contains(&GuessKind::ViaYaw));
+    let plain = Problem::load(&root().join("problems/yaw180.json")).unwrap();
+    assert!(ocp::starts(&plain).iter().all(|s| !matches!(
+        s.guess,
+        GuessKind::ViaRoll | GuessKind::ViaPitch | GuessKind::ViaYaw
+    )));
+}
+
+/// [`the_via_guesses_pass_through_their_half_turn`] on one file; from an
+/// initial attitude other than the LVLH frame only the ends and the half
+/// turn are checked.
+fn via_guesses_pass_through_their_half_turn(file: &std::path::Path) {
+    let p = Problem::load(file).unwrap();
+    assert!(p.gravity_gradient, "{file:?}");
+    let units = Units::of(&p);
+    let t_end = p.maneuver.duration_s / units.time_s();
+    let sigma = |x: &[f64]| nalgebra::Vector3::new(x[0], x[1], x[2]);
+    let senses: &[Sense] = if (p.maneuver.sigma_f.norm() - 1.0).abs() < 1e-9 {
+        &[Sense::Direct, Sense::Reverse]
+    } else {
+        &[Sense::Direct]
+    };
+    for (k, kind) in [GuessKind::ViaRoll, GuessKind::ViaPitch, GuessKind::ViaYaw]
+        .into_iter()
+        .enumerate()
+    {
+        for &sense in senses {
+            let g = ocp::guess(&p, &units, kind, sense);
+            let at = |s: f64| sigma(&(g.state)(s * t_end));
+            assert!((at(0.0) - p.maneuver.sigma0).norm() < 1e-12, "{file:?}");
+            let target = ocp::target_mrp(&p, sense);
+            assert!(
+                (at(1.0) - target).norm() < 1e-9,
+                "{file:?} {kind:?} {sense:?}"
+            );
+            let mut axis = nalgebra::Vector3::zeros();
+            axis[k] = 1.0;
+            let via = zpm::model::dcm_from_axis_angle(&axis, std::f64::consts::PI)
+                * zpm::model::dcm(&p.maneuver.sigma0);
+            assert!((zpm::model::dcm(&at(0.5)) - via).norm() < 1e-9, "{kind:?}");
+            if p.maneuver.sigma0.norm() > 0.0 {
+                // From another attitude than the LVLH frame a half turn
+                // may cross |σ| = 1 and jump to the shadow set there.
+                continue;
+            }
+            let mut last = at(0.0);
+            for i in 1..=1000 {
+                let next = at(f64::from(i) / 1000.0);
+                assert!(next.norm() <= 1.0 + 1e-9, "{file:?} {kind:?} {sense:?} {i}");
+                assert!(
+                    (next - last).norm() < 0.02,
+                    "{file:?} {kind:?} {sense:?} jumps at {i}"
+                );
+                last = next;
+            }
+        }
     }
 }
 

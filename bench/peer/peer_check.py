@@ -714,7 +714,8 @@ def run_zpm(zpm, path, out, reuse):
             fh.write(f"{r.returncode} {wall}\n")
     rc, wall = open(out + ".rc").read().split()
     summ = json.load(open(summ_path)) if os.path.getsize(summ_path) else {}
-    traj = json.load(open(traj_path))
+    # zpm writes no trajectory when it finds no path (exit 1).
+    traj = json.load(open(traj_path)) if os.path.exists(traj_path) else None
     return int(rc), float(wall), summ, traj
 
 
@@ -726,6 +727,8 @@ def one_problem(path, args):
     out = os.path.join(args.work_dir, name)
     rc, wall, summ, traj = run_zpm(args.zpm, path, out, args.reuse_zpm)
     prob["momentum_limit_Nms"] = summ.get("momentum_limit_Nms")
+    if traj is None:
+        return no_path(rec, prob, rc, summ)
     mh = traj["solver"]["mesh_history"][-1]
     n = prob["n"]
     T = prob["duration_s"] * n
@@ -803,6 +806,38 @@ def one_problem(path, args):
     return rec
 
 
+def no_path(rec, prob, rc, summ):
+    """zpm found no path: does IPOPT find one on zpm's last mesh, from the
+    linear-MRP start (the file's final attitude, the direct sense)?"""
+    solver = summ.get("solver") or {}
+    history = solver.get("mesh_history") or []
+    if not history:
+        raise RuntimeError(f"zpm exited {rc} with neither a trajectory nor a mesh history")
+    mh = history[-1]
+    n = prob["n"]
+    mesh = Mesh(mh["breaks"], mh["nodes_per_segment"], prob["duration_s"] * n)
+    rec["no_path"] = True
+    rec["ours"] = {
+        "exit_code": rc,
+        "status": summ.get("status"),
+        "sqp_status": summ.get("sqp_status"),
+        "iterations": solver.get("iterations"),
+        "feasibility": (solver.get("residuals") or {}).get("feasibility"),
+        "mesh_N": mesh.N,
+        "mesh_K": mesh.K,
+    }
+    nlp = Nlp(prob, mesh, np.array(prob["sigma_f_file"], float))
+    try:
+        res, z = solve_ipopt(nlp, start_linear_mrp(nlp))
+        _, eq, ineq = nlp.violation(z)
+        res.update({"max_eq_violation": eq, "max_ineq_violation": ineq})
+    except Exception as exc:  # reported, never a crash
+        res = {"status": f"error: {type(exc).__name__}: {exc}", "success": False,
+               "traceback": traceback.format_exc()}
+    rec["ipopt"] = {"linear_mrp_start": res}
+    return rec
+
+
 def fmt(v, spec=".2f"):
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
@@ -827,6 +862,10 @@ def write_md(records, path, argv):
         if "error" in r:
             L.append(f"| {r['problem']} | – | error: {r['error'][:60]} |||||||")
             continue
+        if r.get("no_path"):
+            L.append(f"| {r['problem']} | {r['ours']['mesh_N']}/{r['ours']['mesh_K']} | "
+                     f"no path ({r['ours']['status']}) ||||||||| ")
+            continue
         o, a, b = r["ours"], r["ipopt"]["zpm_start"], r["ipopt"]["linear_mrp_start"]
         da = (o["objective_Nms"] - a["objective_Nms"]) / a["objective_Nms"] if "objective_Nms" in a else None
         db = (o["objective_Nms"] - b["objective_Nms"]) / b["objective_Nms"] if "objective_Nms" in b else None
@@ -848,7 +887,7 @@ def write_md(records, path, argv):
     L.append("| problem | zpm | IPOPT a | IPOPT b | peak time a / b (s) |")
     L.append("|---|---|---|---|---|")
     for r in records:
-        if "error" in r:
+        if "error" in r or r.get("no_path"):
             continue
         o, a, b = r["ours"], r["ipopt"]["zpm_start"], r["ipopt"]["linear_mrp_start"]
         trip = lambda d: f"{fmt(d.get('peak_nodes_Nms'))} / {fmt(d.get('peak_dense_Nms'))} / {fmt(d.get('peak_propagated_Nms'))}"
@@ -858,7 +897,7 @@ def write_md(records, path, argv):
     L.append("| problem | t_zpm | zpm final mesh | t_ipopt a | t_ipopt b | t_zpm/t_ipopt a | t_zpm/t_ipopt b | zpm defect in peer NLP |")
     L.append("|---|---|---|---|---|---|---|---|")
     for r in records:
-        if "error" in r:
+        if "error" in r or r.get("no_path"):
             continue
         o, a, b = r["ours"], r["ipopt"]["zpm_start"], r["ipopt"]["linear_mrp_start"]
         ra = o["time_s"] / a["hot_time_s"] if a.get("hot_time_s") else None
@@ -868,7 +907,7 @@ def write_md(records, path, argv):
                  f"{o['in_peer_nlp']['max_eq_violation']:.1e} |")
     flagged = []
     for r in records:
-        if "error" in r:
+        if "error" in r or r.get("no_path"):
             continue
         for lab in ("zpm_start", "linear_mrp_start"):
             d = r["ipopt"][lab]
@@ -876,6 +915,20 @@ def write_md(records, path, argv):
                 rel = (r["ours"]["objective_Nms"] - d["objective_Nms"]) / d["objective_Nms"]
                 if rel > OBJ_FLAG_REL:
                     flagged.append((r["problem"], lab, rel, d))
+    L.append("\n## Files on which zpm found no path\n")
+    nopath = [r for r in records if r.get("no_path")]
+    if not nopath:
+        L.append("None.")
+    else:
+        L.append("IPOPT on zpm's last mesh from the linear-MRP start; a feasible IPOPT answer "
+                 "(status ok, violations at IPOPT's tolerance) would be a path zpm missed.\n")
+        L.append("| problem | zpm status (exit) | zpm SQP iterations, feasibility | IPOPT status | IPOPT iterations | IPOPT max eq / ineq violation |")
+        L.append("|---|---|---|---|---|---|")
+        for r in nopath:
+            o, b = r["ours"], r["ipopt"]["linear_mrp_start"]
+            L.append(f"| {r['problem']} | {o['status']} ({o['exit_code']}) | {o['iterations']}, {fmt(o['feasibility'], '.2e')} | "
+                     f"{short(b['status'])} | {b.get('iterations', '–')} | "
+                     f"{fmt(b.get('max_eq_violation'), '.2e')} / {fmt(b.get('max_ineq_violation'), '.2e')} |")
     L.append("\n## IPOPT lower than zpm by more than 0.05 %\n")
     if not flagged:
         L.append("None.")
@@ -919,6 +972,11 @@ def main(argv=None):
         records.append(rec)
         if "error" in rec:
             print(f"{rec['problem']}: ERROR {rec['error']}", flush=True)
+        elif rec.get("no_path"):
+            b = rec["ipopt"]["linear_mrp_start"]
+            print(f"{rec['problem']}: zpm no path ({rec['ours']['status']})  ipopt b {b['status']} "
+                  f"violation {b.get('max_eq_violation', float('nan')):.2e} / {b.get('max_ineq_violation', float('nan')):.2e}  "
+                  f"[{rec['wall_s']:.1f} s]", flush=True)
         else:
             a, b = rec["ipopt"]["zpm_start"], rec["ipopt"]["linear_mrp_start"]
             print(f"{rec['problem']}: zpm {rec['ours']['objective_Nms']:.4f}  "

@@ -27,7 +27,7 @@ pub struct Args {
     /// `solver.presolve: true`).
     #[arg(long)]
     presolve: bool,
-    /// Starts of the multi-start solve (as `solver.starts`, 1 to 11).
+    /// Starts of the multi-start solve (as `solver.starts`, 1 to 17).
     #[arg(long)]
     starts: Option<usize>,
     /// Wall-time budget of the solve in seconds (as `solver.time_limit_s`;

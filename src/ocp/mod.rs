@@ -11,7 +11,9 @@ pub mod units;
 use zpm_solver::{Affine, AutoDiff, Bounds, Mesh, Ocp, SecondOrderCone};
 
 pub use functions::ZpmFunctions;
-pub use guess::{GuessKind, Sense, Start, default_guess, guess, starts, target_mrp};
+pub use guess::{
+    GuessKind, Sense, Start, default_guess, default_start_count, guess, starts, target_mrp,
+};
 pub use settings::{AUTO_PRESOLVE_SEGMENTS, NEWTON_KKT, settings};
 pub use units::Units;
 

@@ -50,10 +50,11 @@ pub const DEFAULT_MAX_NODES: usize = 400;
 pub const MAX_NODES_PER_FIRST_MESH: usize = 10;
 /// Largest `transcription.max_nodes`: beyond it a solve takes minutes.
 pub const MAX_NODES_LIMIT: usize = 2000;
-/// Default `solver.starts`.
+/// Default `solver.starts` without the gravity gradient (with it the via
+/// starts join: [`crate::ocp::default_start_count`]).
 pub const DEFAULT_STARTS: usize = 6;
 /// Largest `solver.starts`: the number of distinct starts.
-pub const MAX_STARTS: usize = 11;
+pub const MAX_STARTS: usize = 17;
 /// Largest deviation of a quaternion's norm from 1 that is normalised
 /// rather than refused.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
@@ -254,7 +255,7 @@ impl Problem {
         let (error_tolerance, max_nodes) =
             v.refinement(&spec.transcription, nodes_per_segment.iter().sum())?;
         let (starts, time_limit_s) = v.solver(&spec.solver)?;
-        Ok(Problem {
+        let mut problem = Problem {
             name,
             orbit_rate_rad_s,
             inertia_kg_m2,
@@ -275,12 +276,16 @@ impl Problem {
             refine: spec.transcription.refine.unwrap_or(true),
             error_tolerance,
             max_nodes,
-            starts,
+            starts: starts.unwrap_or(DEFAULT_STARTS),
             time_limit_s,
             solver: spec.solver.clone(),
             warnings,
             spec,
-        })
+        };
+        if starts.is_none() {
+            problem.starts = crate::ocp::default_start_count(&problem);
+        }
+        Ok(problem)
     }
 
     /// The station model (SI units) of this problem.

@@ -11,9 +11,7 @@ use super::spec::{
     ConstraintsSpec, EnvironmentSpec, ObjectiveKind, ObjectiveSpec, RateLimitSpec, SolverSpec,
 };
 use super::validate::Validator;
-use super::{
-    DEFAULT_PEAK_WEIGHT_PER_S, DEFAULT_STARTS, DEFAULT_TORQUE_EPSILON, MAX_STARTS, Maneuver,
-};
+use super::{DEFAULT_PEAK_WEIGHT_PER_S, DEFAULT_TORQUE_EPSILON, MAX_STARTS, Maneuver};
 use crate::error::InputError;
 use crate::model::AeroTorque;
 
@@ -280,8 +278,9 @@ impl Validator<'_> {
         })
     }
 
-    /// The solver section: tolerance, iteration limit, starts, time budget.
-    pub(super) fn solver(&self, s: &SolverSpec) -> Result<(usize, f64), InputError> {
+    /// The solver section: tolerance, iteration limit, starts (`None`: the
+    /// problem's default), time budget.
+    pub(super) fn solver(&self, s: &SolverSpec) -> Result<(Option<usize>, f64), InputError> {
         let (lo, hi) = TOLERANCE_RANGE;
         if !(s.tolerance.is_finite() && (lo..=hi).contains(&s.tolerance)) {
             return Err(self.err(
@@ -301,8 +300,10 @@ impl Validator<'_> {
                 ),
             ));
         }
-        let starts = s.starts.unwrap_or(DEFAULT_STARTS);
-        if !(1..=MAX_STARTS).contains(&starts) {
+        let starts = s.starts;
+        if let Some(starts) = starts
+            && !(1..=MAX_STARTS).contains(&starts)
+        {
             return Err(self.err(
                 "solver.starts",
                 format!("expected 1 to {MAX_STARTS} starts, got {starts}"),

@@ -430,8 +430,9 @@ pub struct SolverSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
     /// How many of the multi-start guesses to solve on the first mesh
-    /// (`zpm::ocp::starts`), in [1, 11]; default 6. The best converged one
-    /// is refined.
+    /// (`zpm::ocp::starts`), in [1, 17]; default 6, and with the gravity
+    /// gradient the via starts too (`zpm::ocp::default_start_count`). The
+    /// best converged one is refined.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub starts: Option<usize>,
     /// Curvature of the SQP subproblem Hessian; default `objective`.
