@@ -161,7 +161,7 @@ fn eigen_axis(
         GuessKind::LinearEigenAxis => (s, 1.0),
         _ => {
             let u = ((s - a) / (b - a)).clamp(0.0, 1.0);
-            (u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / (b - a))
+            (smoothstep(u), 6.0 * u * (1.0 - u) / (b - a))
         }
     };
     let axis = m.axis;
@@ -187,9 +187,16 @@ fn eigen_axis(
     })
 }
 
-/// MRPs linear in time toward the sense's target, with the body rate that
-/// makes `σ̇ = G(σ)(ω − ω_o(σ))` hold: `ω = ω_o + 16 G(σ)ᵀ σ̇ / (1 + σᵀσ)²`
-/// (`G Gᵀ = ((1 + σᵀσ)/4)² I`).
+/// The body rate (nondimensional) that makes `σ̇ = G(σ)(ω − ω_o(σ))`
+/// hold: `ω = ω_o + 16 G(σ)ᵀ σ̇ / (1 + σᵀσ)²` (`G Gᵀ = ((1 + σᵀσ)/4)² I`).
+fn kinematic_rate(sigma: &Vector3<f64>, sigma_dot: &Vector3<f64>) -> Vector3<f64> {
+    let g = model::mrp_rate_matrix(sigma);
+    let k = 16.0 / (1.0 + sigma.norm_squared()).powi(2);
+    model::orbit_frame_rate(sigma, 1.0) + g.transpose() * sigma_dot * k
+}
+
+/// MRPs linear in time toward the sense's target, with the rates of
+/// [`kinematic_rate`].
 fn linear_mrp(
     p: &Problem,
     sense: Sense,
@@ -202,9 +209,7 @@ fn linear_mrp(
         let s = (t / t_end).clamp(0.0, 1.0);
         let sigma = sigma0 + (target - sigma0) * s;
         let sigma_dot = (target - sigma0) / t_end;
-        let g = model::mrp_rate_matrix(&sigma);
-        let k = 16.0 / (1.0 + sigma.norm_squared()).powi(2);
-        let w = model::orbit_frame_rate(&sigma, 1.0) + g.transpose() * sigma_dot * k;
+        let w = kinematic_rate(&sigma, &sigma_dot);
         vec![
             sigma[0], sigma[1], sigma[2], w[0], w[1], w[2], h0[0], h0[1], h0[2],
         ]
@@ -267,8 +272,8 @@ fn via_table(
 /// two senses of the half turn, the one whose MRP path is continuous and
 /// ends on the target (from an initial attitude other than the LVLH
 /// frame neither may be: a path that crosses `|σ| = 1` jumps to the
-/// shadow set there, as the eigen-axis guesses do). The rates make the
-/// MRP kinematics hold, as for [`GuessKind::LinearMrp`].
+/// shadow set there, as the eigen-axis guesses do). The rates are those
+/// of [`kinematic_rate`].
 fn via_half_turn(
     p: &Problem,
     k: usize,
@@ -300,9 +305,7 @@ fn via_half_turn(
         let (a, b) = (table[i], table[i + 1]);
         let sigma = a + (b - a) * (x - i as f64);
         let sigma_dot = (b - a) * VIA_SAMPLES as f64 / t_end;
-        let g = model::mrp_rate_matrix(&sigma);
-        let kk = 16.0 / (1.0 + sigma.norm_squared()).powi(2);
-        let w = model::orbit_frame_rate(&sigma, 1.0) + g.transpose() * sigma_dot * kk;
+        let w = kinematic_rate(&sigma, &sigma_dot);
         vec![
             sigma[0], sigma[1], sigma[2], w[0], w[1], w[2], h0[0], h0[1], h0[2],
         ]
