@@ -147,6 +147,11 @@ struct Detail {
     peak_at: f64,
     /// Spread of the starts' objectives, (max − min)/min.
     start_spread: f64,
+    /// Steering rounds solved (docs/solver.md §11a).
+    steer_rounds: usize,
+    /// Where a round was adopted: the first-mesh objective it lowered
+    /// the best start's by, relative.
+    steered_by: Option<f64>,
 }
 
 /// Orbits flown during the maneuver (duration × orbit rate / 2π).
@@ -258,6 +263,16 @@ fn solve_checked(v: &Value) -> Result<(SolveStatus, bool, Detail), String> {
         } else {
             0.0
         },
+        steer_rounds: r.steering.len(),
+        steered_by: r
+            .steering
+            .iter()
+            .filter(|round| round.adopted)
+            .filter_map(|round| round.released.as_ref())
+            .map(|rel| rel.objective)
+            .fold(None, |a: Option<f64>, j| Some(a.map_or(j, |a| a.min(j))))
+            .zip(r.steering.first().and_then(|round| round.released.as_ref()))
+            .map(|(j, first)| 1.0 - j / first.best_objective),
     };
     Ok((r.status, r.verification.passed, detail))
 }
@@ -291,6 +306,31 @@ fn report(seed: u64, outcomes: &BTreeMap<usize, Outcome>) -> String {
         pct(converged, n),
         pct(free_ok, free),
         pct(definite, n),
+    );
+    let steered = count(&|o| o.detail.as_ref().is_some_and(|d| d.steer_rounds > 0));
+    let mut gains: Vec<(usize, f64)> = outcomes
+        .iter()
+        .filter_map(|(k, o)| Some((*k, o.detail.as_ref()?.steered_by?)))
+        .collect();
+    gains.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let list: Vec<String> = gains
+        .iter()
+        .map(|(k, g)| format!("{k} ({:.1} %)", 100.0 * g))
+        .collect();
+    s = s.replace(
+        "\n\nCases without a definite answer:",
+        &format!(
+            "\n- steering (docs/solver.md §11a): run on {steered} cases, a lower basin adopted in {}{}\n\nCases without a definite answer:",
+            gains.len(),
+            if list.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ": cases {} (the first mesh's objective below the best start's)",
+                    list.join(", ")
+                )
+            }
+        ),
     );
     s += "| case | problem | status | path verified | last-mesh SQP iterations | stationarity | peak at t/T | starts' objective spread |\n|---:|---|---|---|---:|---:|---:|---:|\n";
     let definite = |o: &Outcome| matches!(o.status, Ok((st, _)) if st.is_final());
@@ -491,6 +531,8 @@ fn gravity_gradient_starts() {
         let mut p = Problem::from_json_str(Path::new("family.json"), &v.to_string()).unwrap();
         p.refine = false;
         p.starts = zpm::problem::MAX_STARTS;
+        // The study is of the starts alone.
+        p.solver.steer = false;
         let r = pipeline::run_on(p, None, false, 1).unwrap();
         r.starts
             .iter()

@@ -173,6 +173,56 @@ fn a_skew_half_turn_finds_the_basin_through_a_half_turn() {
     assert!(eigen > 2.0 * objective, "{eigen} against {objective}");
 }
 
+/// The paper's gravity-gradient 90° yaw (Fig. 5): on the first mesh
+/// every start ends in the basin of peak 1.12·10³ N·m·s, yet a path
+/// through the yaw half turn of peak 7.3·10² exists (IPOPT, started from
+/// it, keeps it: bench/peer). The steering must find it: its first round
+/// adopted, the answer verified, its peak at least the steering fraction
+/// below every start's, the release as low as the start steered to it.
+#[test]
+fn the_steering_leaves_the_fig5_basin() {
+    let p = Problem::load(&root().join("problems/yaw90_gg.json")).unwrap();
+    let r = pipeline::run(p, None, false).unwrap();
+    assert_eq!(r.status, SolveStatus::Converged);
+    let round = r.steering.first().expect("a steering round");
+    assert!(round.adopted, "{round:?}");
+    let lowest_start = r
+        .starts
+        .iter()
+        .map(|s| s.peak_nodes_nms)
+        .fold(f64::INFINITY, f64::min);
+    let peak = r.peak_dense_nms();
+    assert!(
+        peak <= pipeline::steer::STEER_FRACTION * lowest_start,
+        "{peak} against {lowest_start}"
+    );
+    let steered = round.starts.iter().find(|s| s.chosen).unwrap();
+    let released = round.released.as_ref().unwrap();
+    assert!(released.objective <= steered.objective * (1.0 + 1e-6));
+    assert!(released.objective < released.best_objective);
+    // The refinement continued from the steered start.
+    let chosen = r.starts.iter().find(|s| s.chosen).unwrap();
+    assert_eq!(chosen.start, steered.start);
+}
+
+/// A gravity-gradient 90° yaw from non-zero initial rates
+/// (`bench/peer/probes/yaw90_rates.json`, not a shipped file): the
+/// multi-start alone ends in a basin the steering leaves for one at least
+/// 5 % lower, verified.
+#[test]
+fn the_steering_finds_a_lower_basin_from_initial_rates() {
+    let p = Problem::load(&root().join("bench/peer/probes/yaw90_rates.json")).unwrap();
+    let mut plain = p.clone();
+    plain.solver.steer = false;
+    let steered = pipeline::run(p, None, false).unwrap();
+    let plain = pipeline::run(plain, None, false).unwrap();
+    assert_eq!(steered.status, SolveStatus::Converged);
+    assert!(plain.steering.is_empty());
+    assert!(steered.steering.iter().any(|r| r.adopted));
+    let (a, b) = (steered.plan.objective_si(), plain.plan.objective_si());
+    assert!(a <= 0.95 * b, "{a} against {b}");
+}
+
 /// The via guesses start at `σ₀`, are at the half turn at half time, end
 /// on the sense's target, and from the LVLH frame run continuously in MRPs
 /// inside `|σ| ≤ 1`; a half turn that is the target is not a via start.

@@ -175,9 +175,10 @@ fn yaw90_presolves_from_32_segments_unless_told() {
     }
 }
 
-/// Gravity gradient: the file's 8 × 5 mesh converges but its control, flown
-/// open loop, misses the target (the LVLH hold is unstable) and its
-/// collocation error is far above the tolerance; the ph refinement raises
+/// Gravity gradient: on the file's 8 × 5 mesh the optimum's collocation
+/// error is far above the tolerance, and its path either misses the
+/// target when its control is flown open loop (the LVLH hold is unstable)
+/// or bulges between the nodes; the ph refinement raises
 /// degrees and splits segments, each mesh warm-started from the last, until
 /// every segment meets `transcription.error_tolerance`, the peak holds
 /// between the nodes and propagation verifies. Every mesh is reported. With
@@ -194,7 +195,6 @@ fn yaw90_gg_refines_the_mesh_until_it_is_converged_and_verified() {
     assert!(v["final_rate_error_rad_s"].as_f64().unwrap() < 1e-5);
     let history = s["solver"]["mesh_history"].as_array().unwrap();
     assert!(history.len() >= 2, "{history:?}");
-    assert_eq!(history[0]["status"], "not-verified");
     assert_eq!(
         history[0]["nodes_per_segment"],
         serde_json::json!(vec![5; 8])
@@ -222,7 +222,12 @@ fn yaw90_gg_refines_the_mesh_until_it_is_converged_and_verified() {
     assert_eq!(out.status.code(), Some(1));
     let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(s["status"], "not-verified");
-    assert!(s["verification"]["final_attitude_error"].as_f64().unwrap() > 1e-3);
+    // Either the flown path misses the target or its peak bulges between
+    // the nodes beyond the 0.1 % a verified optimum may.
+    let missed = s["verification"]["final_attitude_error"].as_f64().unwrap() > 1e-3;
+    let bulges = s["peak_momentum_Nms"].as_f64().unwrap()
+        > 1.001 * s["peak_momentum_nodes_Nms"].as_f64().unwrap();
+    assert!(missed || bulges, "{s}");
     std::fs::remove_dir_all(&out_dir).unwrap();
 }
 

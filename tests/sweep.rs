@@ -325,3 +325,43 @@ fn the_shortest_duration_agrees_with_direct_solves() {
     assert_eq!(solve(above + tolerance), SolveStatus::Converged);
     assert_ne!(solve(below - tolerance), SolveStatus::Converged);
 }
+
+/// The paper's 90° yaw with gravity gradient in 6000 and 7000 s: the
+/// longer case starts at rest, so the shorter path held at its start is a
+/// path of it; the sweep re-solves the longer case from that path when the
+/// shorter case's objective is lower, and the longer case ends no more
+/// than the 0.1 % of mesh noise above the shorter one, verified.
+#[test]
+fn a_longer_case_is_re_solved_from_the_shorter_path() {
+    let dir = tmp("held");
+    let f = spec(
+        &dir,
+        "held",
+        json!({
+            "axes": [{ "key": "maneuver.duration_s", "values": [6000, 7000] }],
+            "set": { "environment": { "gravity_gradient": true } }
+        }),
+    );
+    let out = dir.join("out");
+    let o = run_sweep(&f, &out);
+    assert_exit(&o, 0);
+    let r = records(&out.join("cases.jsonl"));
+    for k in [0, 1] {
+        assert_eq!(r[&k]["status"], "converged", "{}", r[&k]);
+    }
+    let short = r[&0]["objective"].as_f64().unwrap();
+    let long = r[&1]["objective"].as_f64().unwrap();
+    assert!(long <= short * (1.0 + 1e-3), "{long} against {short}");
+    // Whether the multi-start alone found it or the re-solve did, the
+    // summary lists no case as beaten.
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(!summary.contains("beats (local optima)"), "{summary}");
+    if let Some(s) = r[&1].get("seeded") {
+        assert_eq!(s["from"], 0);
+        assert!(s["objective_before"].as_f64().unwrap() > long);
+        assert!(
+            summary.contains("re-solved from a shorter case"),
+            "{summary}"
+        );
+    }
+}

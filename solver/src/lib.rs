@@ -81,8 +81,9 @@ pub use qp::KktSolver;
 pub use refinement::{MeshDecision, PhSettings, SegmentError, estimate, next_mesh};
 pub use solution::{SegmentData, Solution, solve};
 pub use sqp::{
-    Candidate, Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, IterationLog, Residuals,
-    SecondOrderCorrection, Settings, SqpResult, StepKind, Timing, solve as solve_nlp,
+    Candidate, Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, IterationLog,
+    RESTORATION_STALL_STEPS, Residuals, SecondOrderCorrection, Settings, SqpResult, StepKind,
+    Timing, solve as solve_nlp,
 };
 pub use status::Status;
 pub use transcription::{Transcription, unit_random};

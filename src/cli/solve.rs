@@ -27,6 +27,10 @@ pub struct Args {
     /// `solver.presolve: true`).
     #[arg(long)]
     presolve: bool,
+    /// Keep the multi-start's best without the steered re-solves (as
+    /// `solver.steer: false`).
+    #[arg(long)]
+    no_steer: bool,
     /// Starts of the multi-start solve (as `solver.starts`, 1 to 17).
     #[arg(long)]
     starts: Option<usize>,
@@ -87,6 +91,9 @@ pub(super) fn run(a: Args) -> Result<i32, ZpmError> {
     }
     if a.presolve {
         p.solver.presolve = Some(true);
+    }
+    if a.no_steer {
+        p.solver.steer = false;
     }
     if let Some(t) = a.time_limit {
         let (lo, hi) = crate::problem::TIME_LIMIT_RANGE_S;

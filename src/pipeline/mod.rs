@@ -14,6 +14,7 @@ pub mod screen;
 pub mod sensitivity;
 pub mod starts;
 pub mod status;
+pub mod steer;
 pub mod verify;
 
 use zpm_solver::{Guess, Mesh, Settings, SolverError};
@@ -49,6 +50,9 @@ pub struct Solve {
     /// The meshes of the refinement, the last one this solve's (empty for a
     /// single solve).
     pub mesh_history: Vec<refine::MeshIteration>,
+    /// The steering rounds after the multi-start ([`steer`]; empty when
+    /// not steered).
+    pub steering: Vec<steer::SteerRound>,
     /// How a momentum limit was settled by the minimum-peak problem, when
     /// the limited solve left it open ([`limit`]).
     pub limit_check: Option<limit::LimitCheck>,
@@ -115,24 +119,70 @@ fn run_knowing(
         threads.max(1),
     )?;
     let best = starts::best(&solves);
-    let records = starts::records(chosen_starts, &solves, &mirror_of, best);
+    let mut records = starts::records(chosen_starts, &solves, &mirror_of, best);
     let starts_s: f64 = solves.iter().map(|r| r.time_s).sum();
     let Some(chosen) = solves.into_iter().nth(best) else {
         unreachable!("at least one start")
     };
+    let (best, chosen, steering) = steer::descend(
+        &p,
+        &first,
+        chosen_starts,
+        &settings,
+        threads.max(1),
+        (best, chosen),
+    )?;
+    for (i, rec) in records.iter_mut().enumerate() {
+        rec.chosen = i == best;
+    }
+    // The time of every start and steering round, the chosen solve's once.
+    let before_s = starts_s + steer::time_s(&steering);
     let start = chosen_starts[best];
     let mut r = if p.refine {
         let own = chosen.time_s;
         let mut r = refine::refine(&p, chosen, start, &settings)?;
-        r.time_s += starts_s - own;
+        r.time_s += before_s - own;
         r
     } else {
         let mut r = chosen;
-        r.time_s = starts_s;
+        r.time_s = before_s;
+        // Without refinement nothing else checks the peak between the
+        // nodes, and `converged` promises it.
+        if r.status == SolveStatus::Converged && !refine::peak_held(&r) {
+            r.status = SolveStatus::NotVerified;
+        }
         r
     };
     r.starts = records;
+    r.steering = steering;
     let mut r = limit::settle(&p, &first, r, &settings, verbose, threads, minimum)?;
+    explain_miss(&mut r, &settings);
+    Ok(r)
+}
+
+/// Solve `p` from `guess` (nondimensional) toward `start.sense` on the
+/// problem's first mesh, then refine it as [`run`] does: for a caller that
+/// holds a better start than the multi-start's (a sweep's held path of a
+/// shorter case, [`crate::sweep::duration`]). No multi-start, no steering.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_seeded(p: Problem, start: ocp::Start, guess: Guess) -> Result<Solve, SolverError> {
+    let mut settings = ocp::settings(&p, false);
+    settings.deadline =
+        Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(p.time_limit_s));
+    settings.interrupt = Some(interrupt::handle());
+    let first = Mesh::equal_segments(p.nodes_per_segment.clone());
+    let solved = run_from(&p, Some(first), start.sense, guess, &settings)?;
+    let mut r = if p.refine {
+        refine::refine(&p, solved, start, &settings)?
+    } else {
+        let mut r = solved;
+        if r.status == SolveStatus::Converged && !refine::peak_held(&r) {
+            r.status = SolveStatus::NotVerified;
+        }
+        r
+    };
     explain_miss(&mut r, &settings);
     Ok(r)
 }
@@ -238,6 +288,7 @@ fn assess(p: &Problem, plan: Plan, settings: &Settings) -> Solve {
         time_s,
         starts: Vec::new(),
         mesh_history: Vec::new(),
+        steering: Vec::new(),
         limit_check: None,
     }
 }

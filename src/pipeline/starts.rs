@@ -120,6 +120,8 @@ fn solve_start(
 /// Solve every start on `mesh` but the mirror images `mirror_of` names,
 /// on up to `threads` threads, screened ([`screen`](crate::pipeline::screen)):
 /// a start far above another at the screening tolerance stops there.
+/// Each start's KKT residual must halve within `settings.stall_window`
+/// iterations, [`START_STALL_WINDOW`] when that is unset.
 /// Each solve and each screening decision is deterministic, so the
 /// results do not depend on the scheduling. The solves in start order, a mirror image's the solve
 /// of the start it mirrors with no time.
@@ -135,7 +137,7 @@ pub fn solve_all(
     threads: usize,
 ) -> Result<Vec<Solve>, SolverError> {
     let settings = &Settings {
-        stall_window: Some(START_STALL_WINDOW),
+        stall_window: settings.stall_window.or(Some(START_STALL_WINDOW)),
         ..settings.clone()
     };
     let solved: Vec<usize> = (0..starts.len())

@@ -469,6 +469,12 @@ pub struct SolverSpec {
     /// constraint curvature leaves linear. `false` ends them stalled.
     #[serde(default = "default_true")]
     pub interior_finish: bool,
+    /// After the multi-start, solve the starts again within a momentum
+    /// limit below the best start's peak and keep a lower basin found so
+    /// (`zpm::pipeline::steer`); default true for the objectives with a
+    /// peak. `false` keeps the multi-start's best.
+    #[serde(default = "default_true")]
+    pub steer: bool,
 }
 
 /// `solver.hessian`: which curvature the SQP subproblems carry.
@@ -513,6 +519,7 @@ impl Default for SolverSpec {
             newton: default_true(),
             cone_screening: default_true(),
             interior_finish: default_true(),
+            steer: default_true(),
         }
     }
 }

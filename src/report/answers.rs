@@ -1,6 +1,6 @@
 //! `zpm bench --answers`: the wall time to the mesh-converged, verified
 //! answer of each problem file as `zpm solve` computes it, split into the
-//! starts, the refinement's later meshes and the rest (dense sampling,
+//! starts, the steering rounds, the refinement's later meshes and the rest (dense sampling,
 //! propagation, output), beside IPOPT's hot solve of the same final mesh
 //! when a peer run (`bench/peer/last_run.json`) is given; and the total of
 //! `zpm check` over the same files.
@@ -27,6 +27,8 @@ pub struct AnswerRow {
     pub meshes: usize,
     /// SQP time of every start on the first mesh (s).
     pub starts_s: f64,
+    /// SQP time of the steering rounds (s), summed over their solves.
+    pub steer_s: f64,
     /// SQP time of the refinement's later meshes (s).
     pub refine_s: f64,
     /// Wall time of the whole `zpm solve` pipeline (s).
@@ -92,6 +94,7 @@ pub fn measure(
             mesh: (mesh.total_nodes(), mesh.nodes.len()),
             meshes: r.mesh_history.len(),
             starts_s,
+            steer_s: pipeline::steer::time_s(&r.steering),
             refine_s,
             total_s,
             ipopt_s: peer.get(&p.name).copied(),
@@ -114,23 +117,25 @@ pub fn check_total(problems: &[Problem]) -> Result<f64, ZpmError> {
 /// The rows as a markdown table, with totals.
 pub fn table(rows: &[AnswerRow]) -> String {
     let mut s = String::from(
-        "| problem | status | N × K (meshes) | starts (s, summed) | refinement (s) | total (s) | IPOPT hot from ours / from linear MRP (s) | total / IPOPT from linear MRP |\n\
-         |---|---|---|---:|---:|---:|---:|---:|\n",
+        "| problem | status | N × K (meshes) | starts (s, summed) | steering (s, summed) | refinement (s) | total (s) | IPOPT hot from ours / from linear MRP (s) | total / IPOPT from linear MRP |\n\
+         |---|---|---|---:|---:|---:|---:|---:|---:|\n",
     );
-    let (mut total, mut starts, mut refine) = (0.0, 0.0, 0.0);
+    let (mut total, mut starts, mut steer, mut refine) = (0.0, 0.0, 0.0, 0.0);
     for r in rows {
         total += r.total_s;
         starts += r.starts_s;
+        steer += r.steer_s;
         refine += r.refine_s;
         let _ = writeln!(
             s,
-            "| {} | {} | {} × {} ({}) | {:.2} | {:.2} | {:.2} | {} | {} |",
+            "| {} | {} | {} × {} ({}) | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} |",
             r.problem,
             r.status,
             r.mesh.0,
             r.mesh.1,
             r.meshes,
             r.starts_s,
+            r.steer_s,
             r.refine_s,
             r.total_s,
             r.ipopt_s.map_or("–".into(), |t| format!(
@@ -145,7 +150,7 @@ pub fn table(rows: &[AnswerRow]) -> String {
     }
     let _ = writeln!(
         s,
-        "| **all** | | | {starts:.2} | {refine:.2} | {total:.2} | | |"
+        "| **all** | | | {starts:.2} | {steer:.2} | {refine:.2} | {total:.2} | | |"
     );
     s
 }

@@ -95,6 +95,8 @@ pub struct AuditRow {
     pub mesh_history: Vec<crate::pipeline::refine::MeshIteration>,
     /// The starts tried on the first mesh.
     pub starts: Vec<crate::pipeline::starts::StartRecord>,
+    /// The steering rounds after them (see [`crate::pipeline::steer`]).
+    pub steering: Vec<crate::pipeline::steer::SteerRound>,
 }
 
 /// The verified optimum of `p` as `zpm solve` finds it (multi-start and
@@ -170,6 +172,7 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
         iterations: r.plan.solution.iterations,
         mesh_history: r.mesh_history.clone(),
         starts: r.starts.clone(),
+        steering: r.steering.clone(),
     };
     Ok((row, r))
 }

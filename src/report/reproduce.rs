@@ -525,7 +525,9 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
          refined marked *; `= mirror of k`: the mirror image of start k, not solved, its \
          outcome start k's by symmetry, docs/solver.md §11; `(screened)`: stopped at the \
          screening tolerance, its objective there more than {margin:.0} % above the lowest start's, \
-         docs/solver.md §11); `meshes` the refinement's \
+         docs/solver.md §11; `steered within L`: a steering round within |h| ≤ L N·m·s, \
+         the objective of its best start and of that start's release, or `none` when no steered \
+         start converged, docs/solver.md §11a); `meshes` the refinement's \
          meshes; `p` the optimised peak. The last \
          two columns are the node and dense peaks of the plain solve on the fixed 8 × 5 mesh \
          (the fixed-mesh study below): where they differ, the node-only peak was a mesh \
@@ -552,6 +554,32 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
                 )
             })
             .collect();
+        let steering: Vec<String> = r
+            .steering
+            .iter()
+            .map(|round| match &round.released {
+                Some(rel) => format!(
+                    "steered within {:.1}: {}{} {:.1}, released {:.1}",
+                    round.limit_nms,
+                    if round.adopted { "*" } else { "" },
+                    r.starts
+                        .get(rel.start)
+                        .map_or_else(String::new, start_label),
+                    round
+                        .starts
+                        .iter()
+                        .find(|s| s.chosen)
+                        .map_or(f64::NAN, |s| s.objective),
+                    rel.objective
+                ),
+                None => format!("steered within {:.1}: none", round.limit_nms),
+            })
+            .collect();
+        let starts = if steering.is_empty() {
+            starts.join(", ")
+        } else {
+            format!("{}; {}", starts.join(", "), steering.join("; "))
+        };
         let last = r.mesh_history.last();
         let fixed = convergence
             .iter()
@@ -561,7 +589,7 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
             s,
             "| {} | {} | {} | {} × {} | {:.1e} | {:.2} | {:.2} | {:.2} | {} | {} |",
             r.problem,
-            starts.join(", "),
+            starts,
             r.mesh_history.len(),
             n,
             r.nodes_per_segment.len(),

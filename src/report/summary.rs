@@ -50,6 +50,7 @@ pub fn solver_json(r: &Solve) -> serde_json::Value {
         "presolve": PresolveStage::of(s),
         "mesh_history": r.mesh_history,
         "starts": r.starts,
+        "steering": r.steering,
         "limit_check": r.limit_check,
         "timing_s": {
             "derivatives": s.timing.derivatives,
@@ -238,6 +239,7 @@ fn solver_lines(r: &Solve) -> String {
         mesh.nodes
     );
     t += &starts_lines(r);
+    t += &steer_lines(r);
     t += &history_lines(r);
     t += &limit_line(r);
     t
@@ -284,6 +286,52 @@ fn starts_lines(r: &Solve) -> String {
                 if st.chosen { "  ← refined" } else { "" }
             );
         }
+    }
+    t
+}
+
+/// One line per steering round: the limit, what converged within it,
+/// and what its release reached.
+fn steer_lines(r: &Solve) -> String {
+    let mut t = String::new();
+    for (i, round) in r.steering.iter().enumerate() {
+        let within = round
+            .starts
+            .iter()
+            .filter(|s| s.mirror_of.is_none() && s.status.sqp_converged())
+            .count();
+        let how = match &round.released {
+            None => "none converged".to_string(),
+            Some(rel) => {
+                let Some(st) = round.starts.iter().find(|s| s.chosen) else {
+                    continue;
+                };
+                format!(
+                    "best start {} ({:?} {:?}), objective {:.6}; released: {}, objective {:.6}, peak {:.3} N·m·s (nodes), {} iterations{}",
+                    rel.start + 1,
+                    st.start.guess,
+                    st.start.sense,
+                    st.objective,
+                    rel.status,
+                    rel.objective,
+                    rel.peak_nodes_nms,
+                    rel.iterations,
+                    if round.adopted {
+                        format!(", below {:.6}  ← refined", rel.best_objective)
+                    } else {
+                        format!(", not below {:.6}", rel.best_objective)
+                    }
+                )
+            }
+        };
+        let _ = writeln!(
+            t,
+            "  steer {:<2}            within |h| ≤ {:.3} N·m·s: {within} of {} steered starts converged, {how}, {:.3} s",
+            i + 1,
+            round.limit_nms,
+            round.starts.len(),
+            round.time_s
+        );
     }
     t
 }

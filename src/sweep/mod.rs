@@ -3,8 +3,10 @@
 //! in `cases.jsonl` ([`record`]), resumable, across the machine's cores,
 //! sliced into shards for job arrays ([`shard`]) and merged back; an
 //! optional bisection per case ([`search`]); a summary and maps
-//! ([`summary`]).
+//! ([`summary`]), with the cases a shorter case proves only local
+//! ([`duration`]).
 
+pub mod duration;
 pub mod record;
 pub mod search;
 pub mod shard;
@@ -137,6 +139,25 @@ pub fn run(spec: &SweepSpec, opts: &RunOptions) -> Result<RunOutcome, ZpmError> 
     }
     if let Some(e) = write_error {
         return Err(e);
+    }
+    let interrupted = flag.is_raised();
+    if !interrupted && done.len() == slice.len() && spec.search.is_none() {
+        // The cases a shorter one proves local, re-solved from its path.
+        let time_limit = opts.time_limit_s;
+        let solve = |mut p: Problem| {
+            if let Some(t) = time_limit {
+                p.time_limit_s = t;
+            }
+            pipeline::run_on(p, None, false, 1).ok()
+        };
+        let keep = opts.keep_trajectories || spec.keep_trajectories;
+        for (mut rec, r) in duration::reseed(spec, &done, &solve) {
+            if keep && let Err(e) = keep_files(&r, &dir, &spec.case(rec.case)) {
+                rec.error = Some(e.to_string());
+            }
+            appender.append(&rec)?;
+            done.insert(rec.case, rec);
+        }
     }
     let interrupted = flag.is_raised();
     if !interrupted && done.len() == slice.len() {

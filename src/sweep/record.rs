@@ -63,6 +63,9 @@ pub struct CaseRecord {
     pub status: CaseStatus,
     /// Whether propagation verified the path.
     pub verified: bool,
+    /// The objective of the solve (SI, unit as the trajectory file's).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub objective: Option<f64>,
     /// Peak `|h|` on the dense grid (N·m·s).
     #[serde(rename = "peak_Nms")]
     pub peak_nms: Option<f64>,
@@ -104,6 +107,10 @@ pub struct CaseRecord {
     /// Why the case failed, for `invalid`, `solver-error` and `panic`.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub error: Option<String>,
+    /// Set when the case was re-solved from a shorter case's held path
+    /// ([`crate::sweep::duration::reseed`]).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub seeded: Option<crate::sweep::duration::Seeded>,
 }
 
 /// `Some(x)` for a finite `x`: no NaN or ∞ reaches a file.
@@ -126,6 +133,7 @@ impl CaseRecord {
             values: case.values_json(),
             status: CaseStatus::Failure(failure),
             verified: false,
+            objective: None,
             peak_nms: None,
             propagated_peak_nms: None,
             per_gyro_peak_nms: None,
@@ -141,6 +149,7 @@ impl CaseRecord {
             time_s: None,
             search: None,
             error: Some(error),
+            seeded: None,
         }
     }
 
@@ -167,6 +176,7 @@ impl CaseRecord {
         let mut rec = Self::of_problem(case, &r.problem, r.status);
         let verified = r.status.optimum_verified();
         rec.verified = r.verification.passed;
+        rec.objective = finite(r.plan.objective_si());
         rec.peak_nms = finite(r.peak_dense_nms());
         rec.propagated_peak_nms = finite(r.verification.propagated_peak_momentum_nms);
         rec.per_gyro_peak_nms = finite(r.per_gyro_peak_nms());

@@ -122,6 +122,7 @@ fn markdown(
             s += &format!("![{}]({})\n\n", rel.display(), rel.display());
         }
     }
+    s += &super::duration::section(records, &super::duration::beaten(spec, records));
     s += &case_table(spec, records);
     s
 }
@@ -649,6 +650,36 @@ pub fn report_section(
             num(w.per_gyro_peak_nms, 2),
             num(w.bound_nms, 2),
             100.0 * (w.ratio.unwrap_or(1.0) - 1.0)
+        );
+    }
+    let seeded: Vec<String> = records
+        .values()
+        .filter_map(|r| {
+            let sd = r.seeded.as_ref()?;
+            Some(format!(
+                "{} (from {}: {:.2} → {})",
+                r.case,
+                sd.from,
+                sd.objective_before,
+                num(r.objective, 2)
+            ))
+        })
+        .collect();
+    if !seeded.is_empty() {
+        s += &format!(
+            "\nRe-solved from a shorter case's path held at the start (a path of the longer case with the shorter one's objective; `summary.md`): cases {}.\n",
+            seeded.join(", ")
+        );
+    }
+    let beaten = super::duration::beaten(spec, records);
+    if !beaten.is_empty() {
+        let cases: Vec<String> = beaten
+            .iter()
+            .map(|b| format!("{} (by {})", b.case, b.by))
+            .collect();
+        s += &format!(
+            "\nLocal optima proved by a shorter case (its path held at the start is a path of the longer one, with a lower objective; `summary.md`): cases {}.\n",
+            cases.join(", ")
         );
     }
     s += "\n";

@@ -36,7 +36,8 @@ use std::time::Instant;
 
 pub use log::{Candidate, IterationLog, Residuals, SqpResult, StepKind, Timing};
 pub use settings::{
-    Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, SecondOrderCorrection, Settings,
+    Checkpoint, HessianModel, INTERIOR_ITERATIONS, Interrupt, RESTORATION_STALL_STEPS,
+    SecondOrderCorrection, Settings,
 };
 
 use crate::error::SolverError;

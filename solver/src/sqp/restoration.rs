@@ -12,11 +12,6 @@ use crate::sqp::subproblem::Subproblem;
 use crate::sqp::{Flow, Sqp, Start, along};
 use crate::status::Status;
 
-/// Restoration steps in a row that each reduce the ℓ1 violation by less
-/// than 0.1 % before the run is declared a local minimiser of the
-/// infeasibility.
-const STALL_STEPS: usize = 5;
-
 /// The elastic (ℓ1-relaxed) subproblem used when the linearisation is
 /// inconsistent: slacks `v, w ≥ 0` on the equalities and `t ≥ 0` on the
 /// inequalities, `min ½dᵀPd + gᵀd + ρ_e Σ(v + w + t)`; bounds and cones stay
@@ -168,7 +163,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         } else {
             0
         };
-        if self.st.restoration_stall >= STALL_STEPS {
+        if self.st.restoration_stall >= self.settings.restoration_stall_steps.max(1) {
             self.y = y_new;
             self.ev = te;
             return Flow::Stop(Status::SubproblemInfeasible, iter);

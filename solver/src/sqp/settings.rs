@@ -56,6 +56,12 @@ pub struct Settings {
     /// callers that have something better to do with a stalled run (a mesh
     /// refinement tries the next mesh). `None`: run to the iteration limit.
     pub stall_window: Option<usize>,
+    /// Restoration steps in a row that each reduce the ℓ1 violation by
+    /// less than 0.1 % before the run stops as
+    /// [`crate::Status::SubproblemInfeasible`] (a local minimiser of the
+    /// infeasibility); default [`RESTORATION_STALL_STEPS`]. A caller that
+    /// only wants to know whether a run finds a feasible point sets fewer.
+    pub restoration_stall_steps: usize,
     /// Take active-set Newton steps on the inequality rows and cones a
     /// subproblem with a KKT residual below this held, when it held no
     /// bound; back to the conic subproblem when a step fails, and after a
@@ -199,6 +205,10 @@ pub enum SecondOrderCorrection {
     Off,
 }
 
+/// Default [`Settings::restoration_stall_steps`]: enough for a violation
+/// that falls slowly to show it.
+pub const RESTORATION_STALL_STEPS: usize = 5;
+
 /// Iterations of the interior-point finish, at most: it takes 50–200 on
 /// the stalled torque-free family cases, from the SQP's point.
 pub const INTERIOR_ITERATIONS: usize = 300;
@@ -228,6 +238,7 @@ impl Default for Settings {
             inexact_subproblems: true,
             hessian: HessianModel::default(),
             stall_window: None,
+            restoration_stall_steps: RESTORATION_STALL_STEPS,
             newton_kkt: None,
             interior_finish: Some(INTERIOR_ITERATIONS),
             cone_screening: true,

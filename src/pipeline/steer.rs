@@ -1,0 +1,277 @@
+//! Steering out of a basin: after the multi-start, its starts are solved
+//! again on the first mesh within a momentum limit `|h| ≤ α·p`
+//! ([`STEER_FRACTION`] of the best start's optimised peak `p`), and the
+//! best path that converges there is released (the problem without that
+//! limit solved from it). Where the released optimum's objective is
+//! lower, it replaces the best start's and the steering goes on from it.
+//!
+//! Why: an SQP goes to the basin nearest its start, and a start can
+//! reach a poor basin although a path of far lower peak lies near it
+//! (the paper's gravity-gradient 90° yaw: 1115.5 N·m·s from every start,
+//! 733.9 through the yaw half turn). The limit makes the current basin
+//! infeasible, so a start that can reach a lower basin must; a path found
+//! within the limit has a peak at least `1 − α` below the best's, and its
+//! release is a local optimum of the problem itself. Only the objectives
+//! with a peak are steered: for the others a lower peak says nothing of
+//! the objective.
+
+use serde::Serialize;
+use zpm_solver::{Mesh, Settings, SolverError};
+
+use crate::ocp::{self, GuessKind, Start};
+use crate::pipeline::starts::{self, SAME_OPTIMUM, StartRecord};
+use crate::pipeline::{Solve, SolveStatus, run_from};
+use crate::problem::{ObjectiveKind, Problem};
+
+/// The steering limit as a share of the best start's optimised peak: a
+/// basin counts as lower when its peak is at least 5 % below. Why not
+/// closer to 1: a limit just under the peak leaves the current basin's
+/// edge feasible, and starts then converge onto the limit (slowly, to a
+/// higher objective) instead of reporting an infeasible linearisation
+/// within a few iterations.
+pub const STEER_FRACTION: f64 = 0.95;
+
+/// Steering rounds at most: each one that finds a lower basin is followed
+/// by another from it.
+pub const STEER_ROUNDS: usize = 3;
+
+/// KKT tolerance of a steered start: it only has to find its basin,
+/// which the release converges at the problem's tolerance.
+pub const STEER_TOLERANCE: f64 = 1e-4;
+
+/// SQP iterations of a steered start at most, and the window in which its
+/// KKT residual must halve: a start that cannot converge within the limit
+/// is of no use, so it is not given the time a start of the problem gets.
+pub const STEER_MAX_ITERATIONS: usize = 60;
+
+/// See [`STEER_MAX_ITERATIONS`].
+pub const STEER_STALL_WINDOW: usize = 15;
+
+/// Restoration steps without progress after which a steered start stops
+/// as infeasible (`zpm_solver::Settings::restoration_stall_steps`): most
+/// steered starts have no feasible point, and this is where their time
+/// goes.
+pub const STEER_RESTORATION_STALL: usize = 2;
+
+/// The settings of the steered starts: [`STEER_TOLERANCE`] (or the
+/// problem's, if looser), [`STEER_MAX_ITERATIONS`], [`STEER_STALL_WINDOW`],
+/// [`STEER_RESTORATION_STALL`], no interior-point finish (it certifies an optimum, which a steered
+/// start need not be).
+fn steered_settings(settings: &Settings) -> Settings {
+    Settings {
+        tolerance: settings.tolerance.max(STEER_TOLERANCE),
+        max_iterations: settings.max_iterations.min(STEER_MAX_ITERATIONS),
+        stall_window: Some(STEER_STALL_WINDOW),
+        restoration_stall_steps: STEER_RESTORATION_STALL,
+        interior_finish: None,
+        ..settings.clone()
+    }
+}
+
+/// One round of steering.
+#[derive(Debug, Clone, Serialize)]
+pub struct SteerRound {
+    /// The steering limit (N·m·s).
+    #[serde(rename = "limit_Nms")]
+    pub limit_nms: f64,
+    /// Every steered start solved within it, in `solver.starts` order
+    /// (`chosen`: the one released; `mirror_of` an index in
+    /// `solver.starts`).
+    pub starts: Vec<StartRecord>,
+    /// The release of the best start that converged within the limit,
+    /// if one did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub released: Option<Released>,
+    /// Whether the released path replaced the best one.
+    pub adopted: bool,
+    /// Wall time of the round's solves (s), summed over the starts.
+    pub time_s: f64,
+}
+
+/// The problem solved without the steering limit from a steered path.
+#[derive(Debug, Clone, Serialize)]
+pub struct Released {
+    /// The start (index in `solver.starts`) whose steered path it is.
+    pub start: usize,
+    /// Its outcome on the first mesh.
+    pub status: SolveStatus,
+    /// Its objective (SI).
+    pub objective: f64,
+    /// The objective it had to beat (SI).
+    pub best_objective: f64,
+    /// Its peak `|h|` at the state points (N·m·s).
+    #[serde(rename = "peak_nodes_Nms")]
+    pub peak_nodes_nms: f64,
+    /// SQP iterations.
+    pub iterations: usize,
+}
+
+/// Whether `p` is steered: `solver.steer`, the gravity gradient, and an
+/// objective with a peak. Why the gravity gradient: its equilibria (the
+/// half turns) make the basins the steering finds; without it no steered
+/// round found a lower one on the shipped files.
+pub fn applies(p: &Problem) -> bool {
+    p.solver.steer
+        && p.gravity_gradient
+        && matches!(
+            p.objective,
+            ObjectiveKind::PeakMomentum | ObjectiveKind::PeakSquaredEnergy
+        )
+}
+
+/// The steering limit below a best path of optimised peak `peak_nms`
+/// (N·m·s) for `p`: [`STEER_FRACTION`] of it, or `p`'s own momentum limit
+/// where that is lower.
+pub fn limit_nms(p: &Problem, peak_nms: f64) -> f64 {
+    let steer = STEER_FRACTION * peak_nms;
+    ocp::momentum_limit_nms(p).map_or(steer, |own| own.min(steer))
+}
+
+/// Whether start `s` is steered: the smooth eigen-axis turn and the via
+/// starts, each sense. Why not the other eigen-axis profiles: within a
+/// limit they end where the smooth one does (on the gravity-gradient
+/// files at the same infeasible point, to six digits), so they would
+/// cost a round as much again for nothing.
+pub fn steered(s: Start) -> bool {
+    matches!(
+        s.guess,
+        GuessKind::SmoothEigenAxis | GuessKind::ViaRoll | GuessKind::ViaPitch | GuessKind::ViaYaw
+    )
+}
+
+/// Steer from `best`, the solve of `list[chosen]` on `mesh` (the best of
+/// the multi-start): the index in `list` of the start whose path is now
+/// best, that path, and the rounds. Each round solves the [`steered`]
+/// starts of `list`.
+///
+/// # Errors
+/// The first [`SolverError`] of any solve.
+pub fn descend(
+    p: &Problem,
+    mesh: &Mesh,
+    list: &[Start],
+    settings: &Settings,
+    threads: usize,
+    (mut chosen, mut best): (usize, Solve),
+) -> Result<(usize, Solve, Vec<SteerRound>), SolverError> {
+    let mut rounds = Vec::new();
+    let index: Vec<usize> = (0..list.len()).filter(|&i| steered(list[i])).collect();
+    if !applies(p) || index.is_empty() {
+        return Ok((chosen, best, rounds));
+    }
+    let subset: Vec<Start> = index.iter().map(|&i| list[i]).collect();
+    let mirror_of = starts::mirrors(p, mesh, &subset);
+    for _ in 0..STEER_ROUNDS {
+        let Some(peak) = best
+            .plan
+            .optimised_peak_nms()
+            .filter(|_| best.status.sqp_converged() && settings.budget_spent().is_none())
+        else {
+            break;
+        };
+        let limit = limit_nms(p, peak);
+        let mut steered = p.clone();
+        steered.constraints.momentum_max_nms = Some(limit);
+        let solves = starts::solve_all(
+            &steered,
+            mesh,
+            &subset,
+            &mirror_of,
+            &steered_settings(settings),
+            threads,
+        )?;
+        let j = starts::best(&solves);
+        let mut time_s: f64 = solves.iter().map(|r| r.time_s).sum();
+        let found = solves
+            .get(j)
+            .filter(|r| r.status.sqp_converged())
+            .and_then(|r| r.plan.solution.as_guess());
+        let mut records = starts::records(&subset, &solves, &mirror_of, j);
+        for r in &mut records {
+            r.chosen = r.chosen && found.is_some();
+            // Mirrors by their index in `solver.starts`.
+            r.mirror_of = r.mirror_of.map(|m| index[m]);
+        }
+        let mut round = SteerRound {
+            limit_nms: limit,
+            starts: records,
+            released: None,
+            adopted: false,
+            time_s,
+        };
+        let Some(guess) = found else {
+            rounds.push(round);
+            break;
+        };
+        // The release is warm: no coarse presolve.
+        let mut free = p.clone();
+        free.solver.presolve = Some(false);
+        let start_settings = Settings {
+            stall_window: Some(starts::START_STALL_WINDOW),
+            ..settings.clone()
+        };
+        let mut r = run_from(
+            &free,
+            Some(mesh.clone()),
+            subset[j].sense,
+            guess,
+            &start_settings,
+        )?;
+        r.problem = p.clone();
+        time_s += r.time_s;
+        let (objective, best_objective) = (r.plan.objective_si(), best.plan.objective_si());
+        let lower = best_objective - SAME_OPTIMUM * best_objective.abs().max(f64::MIN_POSITIVE);
+        let adopted = r.status.sqp_converged() && objective < lower;
+        round.released = Some(Released {
+            start: index[j],
+            status: r.status,
+            objective,
+            best_objective,
+            peak_nodes_nms: r.plan.peak_nodes_nms(),
+            iterations: r.plan.solution.iterations,
+        });
+        round.adopted = adopted;
+        round.time_s = time_s;
+        rounds.push(round);
+        if !adopted {
+            break;
+        }
+        (chosen, best) = (index[j], r);
+    }
+    Ok((chosen, best, rounds))
+}
+
+/// The wall time of `rounds` (s), summed over their solves.
+pub fn time_s(rounds: &[SteerRound]) -> f64 {
+    rounds.iter().map(|r| r.time_s).sum::<f64>() + 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_limit_is_below_the_peak_and_within_the_own_limit() {
+        let p = crate::problem::Problem::from_json_str(
+            std::path::Path::new("t.json"),
+            r#"{"orbit":{"rate_rad_s":0.0011},"station":{"inertia_kg_m2":[3e6,5e6,8e6]},
+               "maneuver":{"axis":"yaw","angle_deg":90,"duration_s":6000},
+               "environment":{"gravity_gradient":true}}"#,
+        )
+        .expect("a valid problem");
+        assert!((limit_nms(&p, 1000.0) - 950.0).abs() < 1e-9);
+        let mut own = p.clone();
+        own.constraints.momentum_max_nms = Some(900.0);
+        assert!((limit_nms(&own, 1000.0) - 900.0).abs() < 1e-9);
+        assert!(applies(&p));
+        let mut energy = p.clone();
+        energy.objective = ObjectiveKind::TorqueEnergy;
+        assert!(!applies(&energy));
+        let mut no_gg = p.clone();
+        no_gg.gravity_gradient = false;
+        assert!(!applies(&no_gg));
+        let mut off = p;
+        off.solver.steer = false;
+        assert!(!applies(&off));
+    }
+}
