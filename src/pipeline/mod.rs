@@ -138,21 +138,9 @@ fn run_knowing(
     // The time of every start and steering round, the chosen solve's once.
     let before_s = starts_s + steer::time_s(&steering);
     let start = chosen_starts[best];
-    let mut r = if p.refine {
-        let own = chosen.time_s;
-        let mut r = refine::refine(&p, chosen, start, &settings)?;
-        r.time_s += before_s - own;
-        r
-    } else {
-        let mut r = chosen;
-        r.time_s = before_s;
-        // Without refinement nothing else checks the peak between the
-        // nodes, and `converged` promises it.
-        if r.status == SolveStatus::Converged && !refine::peak_held(&r) {
-            r.status = SolveStatus::NotVerified;
-        }
-        r
-    };
+    let own = chosen.time_s;
+    let mut r = refined(&p, chosen, start, &settings)?;
+    r.time_s += before_s - own;
     r.starts = records;
     r.steering = steering;
     let mut r = limit::settle(&p, &first, r, &settings, verbose, threads, minimum)?;
@@ -174,16 +162,27 @@ pub fn run_seeded(p: Problem, start: ocp::Start, guess: Guess) -> Result<Solve, 
     settings.interrupt = Some(interrupt::handle());
     let first = Mesh::equal_segments(p.nodes_per_segment.clone());
     let solved = run_from(&p, Some(first), start.sense, guess, &settings)?;
-    let mut r = if p.refine {
-        refine::refine(&p, solved, start, &settings)?
-    } else {
-        let mut r = solved;
-        if r.status == SolveStatus::Converged && !refine::peak_held(&r) {
-            r.status = SolveStatus::NotVerified;
-        }
-        r
-    };
+    let mut r = refined(&p, solved, start, &settings)?;
     explain_miss(&mut r, &settings);
+    Ok(r)
+}
+
+/// `solved` refined when the problem asks for it, else as it is with its
+/// peak checked between the nodes: nothing else checks it without
+/// refinement, and `converged` promises it.
+fn refined(
+    p: &Problem,
+    solved: Solve,
+    start: ocp::Start,
+    settings: &Settings,
+) -> Result<Solve, SolverError> {
+    if p.refine {
+        return refine::refine(p, solved, start, settings);
+    }
+    let mut r = solved;
+    if r.status == SolveStatus::Converged && !refine::peak_held(&r) {
+        r.status = SolveStatus::NotVerified;
+    }
     Ok(r)
 }
 

@@ -54,9 +54,9 @@ pub const STEER_STALL_WINDOW: usize = 15;
 pub const STEER_RESTORATION_STALL: usize = 2;
 
 /// The settings of the steered starts: [`STEER_TOLERANCE`] (or the
-/// problem's, if looser), [`STEER_MAX_ITERATIONS`], [`STEER_STALL_WINDOW`],
-/// [`STEER_RESTORATION_STALL`], no interior-point finish (it certifies an optimum, which a steered
-/// start need not be).
+/// problem's, if looser), [`STEER_MAX_ITERATIONS`],
+/// [`STEER_STALL_WINDOW`], [`STEER_RESTORATION_STALL`], no interior-point
+/// finish (it certifies an optimum, which a steered start need not be).
 fn steered_settings(settings: &Settings) -> Settings {
     Settings {
         tolerance: settings.tolerance.max(STEER_TOLERANCE),
