@@ -268,10 +268,10 @@ fn solve_checked(v: &Value) -> Result<(SolveStatus, bool, Detail), String> {
             .steering
             .iter()
             .filter(|round| round.adopted)
-            .filter_map(|round| round.released.as_ref())
+            .filter_map(|round| round.released())
             .map(|rel| rel.objective)
             .fold(None, |a: Option<f64>, j| Some(a.map_or(j, |a| a.min(j))))
-            .zip(r.steering.first().and_then(|round| round.released.as_ref()))
+            .zip(r.steering.first().and_then(|round| round.released()))
             .map(|(j, first)| 1.0 - j / first.best_objective),
     };
     Ok((r.status, r.verification.passed, detail))

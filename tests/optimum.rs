@@ -197,12 +197,40 @@ fn the_steering_leaves_the_fig5_basin() {
         "{peak} against {lowest_start}"
     );
     let steered = round.starts.iter().find(|s| s.chosen).unwrap();
-    let released = round.released.as_ref().unwrap();
+    let released = round.released().unwrap();
     assert!(released.objective <= steered.objective * (1.0 + 1e-6));
     assert!(released.objective < released.best_objective);
     // The refinement continued from the steered start.
     let chosen = r.starts.iter().find(|s| s.chosen).unwrap();
     assert_eq!(chosen.start, steered.start);
+}
+
+/// A 90° turn about the Euler axis [1, 1, 1] with the gravity gradient
+/// (`bench/peer/probes/axis111_90_gg.json`, not a shipped file): no
+/// steered start converges within the limit, and the one that stalls
+/// there, released, reaches a basin at least 25 % lower than the
+/// multi-start's best.
+#[test]
+fn the_steering_releases_a_stalled_start() {
+    let p = Problem::load(&root().join("bench/peer/probes/axis111_90_gg.json")).unwrap();
+    let r = pipeline::run(p, None, false).unwrap();
+    assert_eq!(r.status, SolveStatus::Converged);
+    let round = r.steering.first().expect("a steering round");
+    assert!(round.adopted, "{round:?}");
+    let released = round.released().unwrap();
+    assert!(
+        matches!(
+            released.steered_status,
+            SolveStatus::Stalled | SolveStatus::IterationLimit
+        ),
+        "{released:?}"
+    );
+    assert!(
+        r.plan.objective_si() <= 0.75 * released.best_objective,
+        "{} against {}",
+        r.plan.objective_si(),
+        released.best_objective
+    );
 }
 
 /// A gravity-gradient 90° yaw from non-zero initial rates

@@ -2,8 +2,9 @@
 //! again on the first mesh within a momentum limit `|h| ≤ α·p`
 //! ([`STEER_FRACTION`] of the best start's optimised peak `p`), and the
 //! best path that converges there is released (the problem without that
-//! limit solved from it). Where the released optimum's objective is
-//! lower, it replaces the best start's and the steering goes on from it.
+//! limit solved from it), and before it the lowest that stalled there.
+//! Where a released optimum's objective is lower, it replaces the best
+//! start's and the steering goes on from it.
 //!
 //! Why: an SQP goes to the basin nearest its start, and a start can
 //! reach a poor basin although a path of far lower peak lies near it
@@ -75,17 +76,23 @@ pub struct SteerRound {
     #[serde(rename = "limit_Nms")]
     pub limit_nms: f64,
     /// Every steered start solved within it, in `solver.starts` order
-    /// (`chosen`: the one released; `mirror_of` an index in
+    /// (`chosen`: the one released last; `mirror_of` an index in
     /// `solver.starts`).
     pub starts: Vec<StartRecord>,
-    /// The release of the best start that converged within the limit,
-    /// if one did.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub released: Option<Released>,
-    /// Whether the released path replaced the best one.
+    /// The releases tried, in order ([`release_order`]); when `adopted`,
+    /// the last one is the path that replaced the best.
+    pub releases: Vec<Released>,
+    /// Whether a released path replaced the best one.
     pub adopted: bool,
     /// Wall time of the round's solves (s), summed over the starts.
     pub time_s: f64,
+}
+
+impl SteerRound {
+    /// The round's last release: the adopted one when `adopted`.
+    pub fn released(&self) -> Option<&Released> {
+        self.releases.last()
+    }
 }
 
 /// The problem solved without the steering limit from a steered path.
@@ -93,6 +100,8 @@ pub struct SteerRound {
 pub struct Released {
     /// The start (index in `solver.starts`) whose steered path it is.
     pub start: usize,
+    /// How that steered start ended within the limit.
+    pub steered_status: SolveStatus,
     /// Its outcome on the first mesh.
     pub status: SolveStatus,
     /// Its objective (SI).
@@ -139,6 +148,35 @@ pub fn steered(s: Start) -> bool {
     )
 }
 
+/// The steered solves to release, in the order tried: the lowest that
+/// stalled or reached the iteration cap, where its objective is below the
+/// best converged one's (or none converged), then the best converged
+/// ([`starts::best`]). Why the stalled: within the cheap settings a start
+/// can stall in a lower basin that it cannot certify, and the release
+/// (the problem itself, at its own settings) converges it there; on a
+/// random family case a start stalled at 1309.9 within the limit while
+/// the best converged had 1732.1, and released from there it reached
+/// 1102.8.
+pub fn release_order(solves: &[Solve]) -> Vec<usize> {
+    let objective = |i: usize| solves[i].plan.objective_si();
+    let converged = Some(starts::best(solves)).filter(|&j| {
+        solves
+            .get(j)
+            .is_some_and(|r| r.status.sqp_converged() && r.plan.solution.as_guess().is_some())
+    });
+    let stalled = (0..solves.len())
+        .filter(|&i| {
+            matches!(
+                solves[i].status,
+                SolveStatus::Stalled | SolveStatus::IterationLimit
+            ) && objective(i).is_finite()
+                && solves[i].plan.solution.as_guess().is_some()
+        })
+        .min_by(|&a, &b| objective(a).total_cmp(&objective(b)))
+        .filter(|&i| converged.is_none_or(|j| objective(i) < objective(j)));
+    stalled.into_iter().chain(converged).collect()
+}
+
 /// Steer from `best`, the solve of `list[chosen]` on `mesh` (the best of
 /// the multi-start): the index in `list` of the start whose path is now
 /// best, that path, and the rounds. Each round solves the [`steered`]
@@ -180,29 +218,18 @@ pub fn descend(
             &steered_settings(settings),
             threads,
         )?;
-        let j = starts::best(&solves);
+        let order = release_order(&solves);
         let mut time_s: f64 = solves.iter().map(|r| r.time_s).sum();
-        let found = solves
-            .get(j)
-            .filter(|r| r.status.sqp_converged())
-            .and_then(|r| r.plan.solution.as_guess());
-        let mut records = starts::records(&subset, &solves, &mirror_of, j);
+        let mut records = starts::records(
+            &subset,
+            &solves,
+            &mirror_of,
+            order.first().copied().unwrap_or(0),
+        );
         for r in &mut records {
-            r.chosen = r.chosen && found.is_some();
             // Mirrors by their index in `solver.starts`.
             r.mirror_of = r.mirror_of.map(|m| index[m]);
         }
-        let mut round = SteerRound {
-            limit_nms: limit,
-            starts: records,
-            released: None,
-            adopted: false,
-            time_s,
-        };
-        let Some(guess) = found else {
-            rounds.push(round);
-            break;
-        };
         // The release is warm: no coarse presolve.
         let mut free = p.clone();
         free.solver.presolve = Some(false);
@@ -210,32 +237,51 @@ pub fn descend(
             stall_window: Some(starts::START_STALL_WINDOW),
             ..settings.clone()
         };
-        let mut r = run_from(
-            &free,
-            Some(mesh.clone()),
-            subset[j].sense,
-            guess,
-            &start_settings,
-        )?;
-        r.problem = p.clone();
-        time_s += r.time_s;
-        let (objective, best_objective) = (r.plan.objective_si(), best.plan.objective_si());
-        let lower = best_objective - SAME_OPTIMUM * best_objective.abs().max(f64::MIN_POSITIVE);
-        let adopted = r.status.sqp_converged() && objective < lower;
-        round.released = Some(Released {
-            start: index[j],
-            status: r.status,
-            objective,
-            best_objective,
-            peak_nodes_nms: r.plan.peak_nodes_nms(),
-            iterations: r.plan.solution.iterations,
-        });
-        round.adopted = adopted;
-        round.time_s = time_s;
-        rounds.push(round);
-        if !adopted {
-            break;
+        let mut releases = Vec::new();
+        let mut adopted = None;
+        for &j in &order {
+            let Some(guess) = solves[j].plan.solution.as_guess() else {
+                continue;
+            };
+            let mut r = run_from(
+                &free,
+                Some(mesh.clone()),
+                subset[j].sense,
+                guess,
+                &start_settings,
+            )?;
+            r.problem = p.clone();
+            time_s += r.time_s;
+            let (objective, best_objective) = (r.plan.objective_si(), best.plan.objective_si());
+            let lower = best_objective - SAME_OPTIMUM * best_objective.abs().max(f64::MIN_POSITIVE);
+            releases.push(Released {
+                start: index[j],
+                steered_status: solves[j].status,
+                status: r.status,
+                objective,
+                best_objective,
+                peak_nodes_nms: r.plan.peak_nodes_nms(),
+                iterations: r.plan.solution.iterations,
+            });
+            if r.status.sqp_converged() && objective < lower {
+                adopted = Some((j, r));
+                break;
+            }
         }
+        let last = releases.last().map(|rel| rel.start);
+        for (i, r) in records.iter_mut().enumerate() {
+            r.chosen = Some(index[i]) == last;
+        }
+        rounds.push(SteerRound {
+            limit_nms: limit,
+            starts: records,
+            releases,
+            adopted: adopted.is_some(),
+            time_s,
+        });
+        let Some((j, r)) = adopted else {
+            break;
+        };
         (chosen, best) = (index[j], r);
     }
     Ok((chosen, best, rounds))

@@ -557,7 +557,7 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
         let steering: Vec<String> = r
             .steering
             .iter()
-            .map(|round| match &round.released {
+            .map(|round| match round.released() {
                 Some(rel) => format!(
                     "steered within {:.1}: {}{} {:.1}, released {:.1}",
                     round.limit_nms,

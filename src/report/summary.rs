@@ -291,7 +291,7 @@ fn starts_lines(r: &Solve) -> String {
 }
 
 /// One line per steering round: the limit, what converged within it,
-/// and what its release reached.
+/// and what each release reached.
 fn steer_lines(r: &Solve) -> String {
     let mut t = String::new();
     for (i, round) in r.steering.iter().enumerate() {
@@ -300,29 +300,40 @@ fn steer_lines(r: &Solve) -> String {
             .iter()
             .filter(|s| s.mirror_of.is_none() && s.status.sqp_converged())
             .count();
-        let how = match &round.released {
-            None => "none converged".to_string(),
-            Some(rel) => {
-                let Some(st) = round.starts.iter().find(|s| s.chosen) else {
-                    continue;
-                };
-                format!(
-                    "best start {} ({:?} {:?}), objective {:.6}; released: {}, objective {:.6}, peak {:.3} N·m·s (nodes), {} iterations{}",
-                    rel.start + 1,
-                    st.start.guess,
-                    st.start.sense,
-                    st.objective,
-                    rel.status,
-                    rel.objective,
-                    rel.peak_nodes_nms,
-                    rel.iterations,
-                    if round.adopted {
-                        format!(", below {:.6}  ← refined", rel.best_objective)
-                    } else {
-                        format!(", not below {:.6}", rel.best_objective)
-                    }
-                )
-            }
+        let how = if round.releases.is_empty() {
+            "none released".to_string()
+        } else {
+            let last = round.releases.len() - 1;
+            let tried: Vec<String> = round
+                .releases
+                .iter()
+                .enumerate()
+                .map(|(k, rel)| {
+                    let steered = r.starts.get(rel.start).and_then(|s| {
+                        round.starts.iter().find(|st| st.start == s.start)
+                    });
+                    format!(
+                        "start {} ({}) {}, objective {:.6}; released: {}, objective {:.6}, peak {:.3} N·m·s (nodes), {} iterations{}",
+                        rel.start + 1,
+                        steered.map_or_else(String::new, |st| format!(
+                            "{:?} {:?}",
+                            st.start.guess, st.start.sense
+                        )),
+                        rel.steered_status,
+                        steered.map_or(f64::NAN, |st| st.objective),
+                        rel.status,
+                        rel.objective,
+                        rel.peak_nodes_nms,
+                        rel.iterations,
+                        if k == last && round.adopted {
+                            format!(", below {:.6}  ← refined", rel.best_objective)
+                        } else {
+                            format!(", not below {:.6}", rel.best_objective)
+                        }
+                    )
+                })
+                .collect();
+            tried.join("; then ")
         };
         let _ = writeln!(
             t,
