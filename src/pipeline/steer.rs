@@ -287,7 +287,8 @@ pub fn descend(
     Ok((chosen, best, rounds))
 }
 
-/// The wall time of `rounds` (s), summed over their solves.
+/// The wall time of `rounds` (s), summed over their solves (`+ 0.0`: an
+/// empty float sum is −0.0, which would print as such).
 pub fn time_s(rounds: &[SteerRound]) -> f64 {
     rounds.iter().map(|r| r.time_s).sum::<f64>() + 0.0
 }
