@@ -114,6 +114,20 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
     }
 }
 
+/// The initial state `(σ, ω̄, h̄)` of `p` (nondimensional): the given
+/// rates or the LVLH hold, the initial momentum.
+pub fn initial_state(p: &Problem, units: &Units) -> nalgebra::SVector<f64, 9> {
+    let m = &p.maneuver;
+    let w0 = m.omega0_rad_s.map_or_else(
+        || model::orbit_frame_rate(&m.sigma0, 1.0),
+        |w| w / units.n_rad_s,
+    );
+    let h0 = m.h_initial_nms / units.momentum_nms();
+    nalgebra::SVector::<f64, 9>::from_iterator(
+        m.sigma0.iter().chain(w0.iter()).chain(h0.iter()).copied(),
+    )
+}
+
 /// Both ends fixed: attitude, the LVLH-hold rate there, the initial
 /// momentum, and the final momentum when the problem fixes it.
 fn boundary_conditions(ocp: &mut ZpmProblem, p: &Problem, units: &Units, sense: Sense) {
@@ -121,20 +135,11 @@ fn boundary_conditions(ocp: &mut ZpmProblem, p: &Problem, units: &Units, sense: 
     let hbar = units.momentum_nms();
     let sigma_f = target_mrp(p, sense);
     // The given rates, or the LVLH hold (nondimensional: ω̄ = ω/n).
-    let w0 = m.omega0_rad_s.map_or_else(
-        || model::orbit_frame_rate(&m.sigma0, 1.0),
-        |w| w / units.n_rad_s,
-    );
     let wf = m.omega_f_rad_s.map_or_else(
         || model::orbit_frame_rate(&sigma_f, 1.0),
         |w| w / units.n_rad_s,
     );
-    let h0 = m.h_initial_nms / hbar;
-    ocp.initial_state = (0..3)
-        .map(|i| Some(m.sigma0[i]))
-        .chain((0..3).map(|i| Some(w0[i])))
-        .chain((0..3).map(|i| Some(h0[i])))
-        .collect();
+    ocp.initial_state = initial_state(p, units).iter().map(|&x| Some(x)).collect();
     ocp.final_state = (0..3)
         .map(|i| Some(sigma_f[i]))
         .chain((0..3).map(|i| Some(wf[i])))

@@ -11,13 +11,11 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::SVector;
-
 use serde::{Deserialize, Serialize};
 use zpm_solver::Guess;
 
 use crate::model;
-use crate::ocp::{Start, Units};
+use crate::ocp::{self, Start, Units};
 use crate::pipeline::{self, Solve, SolveStatus};
 use crate::problem::{ObjectiveKind, Problem};
 use crate::sweep::{CaseRecord, SweepSpec};
@@ -40,7 +38,7 @@ pub const SAME_OBJECTIVE: f64 = 1e-3;
 pub struct Beaten {
     /// The longer case.
     pub case: usize,
-    /// Its duration (s) and objective.
+    /// Its duration (s).
     pub duration_s: f64,
     /// Its objective (SI).
     pub objective: f64,
@@ -61,15 +59,7 @@ pub fn starts_at_rest(p: &Problem) -> bool {
     }
     let units = Units::of(p);
     let m = p.station_model().nondimensional(units.j_ref_kg_m2);
-    let mv = &p.maneuver;
-    let w0 = mv.omega0_rad_s.map_or_else(
-        || model::orbit_frame_rate(&mv.sigma0, 1.0),
-        |w| w / units.n_rad_s,
-    );
-    let h0 = mv.h_initial_nms / units.momentum_nms();
-    let x = SVector::<f64, 9>::from_iterator(
-        mv.sigma0.iter().chain(w0.iter()).chain(h0.iter()).copied(),
-    );
+    let x = ocp::initial_state(p, &units);
     let xdot = model::state_derivative(&m, 0.0, &x, &nalgebra::Vector3::zeros());
     xdot.amax() <= REST_RATE
 }
