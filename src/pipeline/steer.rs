@@ -41,8 +41,11 @@ pub const STEER_ROUNDS: usize = 3;
 pub const STEER_TOLERANCE: f64 = 1e-4;
 
 /// SQP iterations of a steered start at most, and the window in which its
-/// KKT residual must halve: a start that cannot converge within the limit
-/// is of no use, so it is not given the time a start of the problem gets.
+/// KKT residual must halve, or, through restoration steps, its violation
+/// (`zpm_solver::Settings::restoration_window`): a start that cannot
+/// converge within the limit is of no use, so it is not given the time a
+/// start of the problem gets. Most steered starts have no feasible point,
+/// and their restorations wander about one level of violation.
 pub const STEER_MAX_ITERATIONS: usize = 60;
 
 /// See [`STEER_MAX_ITERATIONS`].
@@ -56,7 +59,8 @@ pub const STEER_RESTORATION_STALL: usize = 2;
 
 /// The settings of the steered starts: [`STEER_TOLERANCE`] (or the
 /// problem's, if looser), [`STEER_MAX_ITERATIONS`],
-/// [`STEER_STALL_WINDOW`], [`STEER_RESTORATION_STALL`], no interior-point
+/// [`STEER_STALL_WINDOW`] (of the KKT residual and of the restoration),
+/// [`STEER_RESTORATION_STALL`], no interior-point
 /// finish (it certifies an optimum, which a steered start need not be).
 fn steered_settings(settings: &Settings) -> Settings {
     Settings {
@@ -64,6 +68,7 @@ fn steered_settings(settings: &Settings) -> Settings {
         max_iterations: settings.max_iterations.min(STEER_MAX_ITERATIONS),
         stall_window: Some(STEER_STALL_WINDOW),
         restoration_stall_steps: STEER_RESTORATION_STALL,
+        restoration_window: Some(STEER_STALL_WINDOW),
         interior_finish: None,
         ..settings.clone()
     }
@@ -149,21 +154,24 @@ pub fn steered(s: Start) -> bool {
 }
 
 /// The steered solves to release, in the order tried: the lowest that
-/// stalled or reached the iteration cap, where its objective is below the
-/// best converged one's (or none converged), then the best converged
-/// ([`starts::best`]). Why the stalled: within the cheap settings a start
-/// can stall in a lower basin that it cannot certify, and the release
-/// (the problem itself, at its own settings) converges it there; on a
-/// random family case a start stalled at 1309.9 within the limit while
-/// the best converged had 1732.1, and released from there it reached
-/// 1102.8.
-pub fn release_order(solves: &[Solve]) -> Vec<usize> {
+/// stalled or reached the iteration cap, where its objective is below
+/// `best_objective` (the best path's, SI) and the best converged one's,
+/// then the best converged ([`starts::best`]). Why the stalled: within
+/// the cheap settings a start can stall in a lower basin that it cannot
+/// certify, and the release (the problem itself, at its own settings)
+/// converges it there; on a random family case a start stalled at 1309.9
+/// within the limit while the best converged had 1732.1, and released
+/// from there it reached 1102.8. Why below the best path's: a stalled
+/// path no lower than the best one shows no lower basin, and its release
+/// costs as much as a start.
+pub fn release_order(solves: &[Solve], best_objective: f64) -> Vec<usize> {
     let objective = |i: usize| solves[i].plan.objective_si();
     let converged = Some(starts::best(solves)).filter(|&j| {
         solves
             .get(j)
             .is_some_and(|r| r.status.sqp_converged() && r.plan.solution.as_guess().is_some())
     });
+    let bar = converged.map_or(best_objective, |j| objective(j).min(best_objective));
     let stalled = (0..solves.len())
         .filter(|&i| {
             matches!(
@@ -173,7 +181,7 @@ pub fn release_order(solves: &[Solve]) -> Vec<usize> {
                 && solves[i].plan.solution.as_guess().is_some()
         })
         .min_by(|&a, &b| objective(a).total_cmp(&objective(b)))
-        .filter(|&i| converged.is_none_or(|j| objective(i) < objective(j)));
+        .filter(|&i| objective(i) < bar);
     stalled.into_iter().chain(converged).collect()
 }
 
@@ -218,7 +226,7 @@ pub fn descend(
             &steered_settings(settings),
             threads,
         )?;
-        let order = release_order(&solves);
+        let order = release_order(&solves, best.plan.objective_si());
         let mut time_s: f64 = solves.iter().map(|r| r.time_s).sum();
         let mut records = starts::records(
             &subset,

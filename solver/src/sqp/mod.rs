@@ -227,6 +227,11 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         {
             return Some(Status::Stalled);
         }
+        if s.restoration_window
+            .is_some_and(|w| termination::restoration_wandering(&self.run.log, w))
+        {
+            return Some(Status::SubproblemInfeasible);
+        }
         if s.time_limit_s.is_some_and(|t| self.run.elapsed_s() >= t) {
             return Some(Status::TimeLimit);
         }

@@ -62,6 +62,14 @@ pub struct Settings {
     /// infeasibility); default [`RESTORATION_STALL_STEPS`]. A caller that
     /// only wants to know whether a run finds a feasible point sets fewer.
     pub restoration_stall_steps: usize,
+    /// Stop with [`crate::Status::SubproblemInfeasible`] when the last
+    /// this many iterations were all restoration steps and the least
+    /// violation among them is not below half the least before them: a
+    /// restoration whose violation falls and rises about one level, which
+    /// the step-by-step test of [`Settings::restoration_stall_steps`] does
+    /// not see, as far as it can tell a local minimiser of the
+    /// infeasibility. `None`: no such test.
+    pub restoration_window: Option<usize>,
     /// Take active-set Newton steps on the inequality rows and cones a
     /// subproblem with a KKT residual below this held, when it held no
     /// bound; back to the conic subproblem when a step fails, and after a
@@ -239,6 +247,7 @@ impl Default for Settings {
             hessian: HessianModel::default(),
             stall_window: None,
             restoration_stall_steps: RESTORATION_STALL_STEPS,
+            restoration_window: None,
             newton_kkt: None,
             interior_finish: Some(INTERIOR_ITERATIONS),
             cone_screening: true,
@@ -298,6 +307,9 @@ impl Settings {
         }
         if self.stall_window == Some(0) {
             return bad("stall_window", "at least 1 iteration", "0".into());
+        }
+        if self.restoration_window == Some(0) {
+            return bad("restoration_window", "at least 1 iteration", "0".into());
         }
         if let Some(k) = self.newton_kkt
             && !(k.is_finite() && k > 0.0)

@@ -5,7 +5,7 @@ use crate::multipliers::EqualityFit;
 use crate::nlp::{Evaluation, Nlp};
 use crate::qp::QpBackend;
 use crate::sqp::Settings;
-use crate::sqp::log::{IterationLog, Residuals};
+use crate::sqp::log::{IterationLog, Residuals, StepKind};
 use crate::sqp::merit::inf_norm;
 
 /// Scaled KKT residuals at the loaded point with the subproblem's
@@ -86,6 +86,25 @@ pub(crate) fn stalled(log: &[IterationLog], window: usize) -> bool {
     then.is_finite() && best > 0.5 * then
 }
 
+/// The last `window` iterations were all restoration steps, and the least
+/// violation among them is not below half the least before them (there
+/// must be some before them).
+pub(crate) fn restoration_wandering(log: &[IterationLog], window: usize) -> bool {
+    let Some(split) = log.len().checked_sub(window).filter(|&i| i > 0) else {
+        return false;
+    };
+    let (head, tail) = log.split_at(split);
+    let least = |part: &[IterationLog]| {
+        part.iter()
+            .map(|e| e.constraint_violation)
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min)
+    };
+    tail.iter().all(|e| e.kind == StepKind::Restoration)
+        && least(head).is_finite()
+        && least(tail) > 0.5 * least(head)
+}
+
 /// Iterations whose KKT residuals measure the convergence rate for the
 /// hand-over to the interior-point finish: enough to tell a linear rate
 /// from one iteration's noise, few enough to act on it early.
@@ -123,7 +142,6 @@ pub(crate) fn converging_linearly(log: &[IterationLog], tolerance: f64) -> bool 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sqp::log::StepKind;
 
     fn log(kkt: &[f64]) -> Vec<IterationLog> {
         kkt.iter()
@@ -154,6 +172,34 @@ mod tests {
         assert!(stalled(&log(&[1.0, f64::NAN, f64::NAN, 0.6]), 3));
         // Judged on the last window only.
         assert!(stalled(&log(&[10.0, 1.0, 0.9, 0.8, 0.7]), 3));
+    }
+
+    #[test]
+    fn a_restoration_wanders_when_its_violation_does_not_halve_over_the_window() {
+        let restoring = |viol: &[f64]| {
+            let mut l = log(&vec![f64::NAN; viol.len()]);
+            for (e, &v) in l.iter_mut().zip(viol) {
+                e.constraint_violation = v;
+                e.kind = StepKind::Restoration;
+            }
+            l
+        };
+        // Nothing before the window to compare with.
+        assert!(!restoration_wandering(&restoring(&[1.0, 0.9, 0.8]), 3));
+        // Up and down about the same level.
+        assert!(restoration_wandering(
+            &restoring(&[0.3, 0.2, 0.25, 0.21, 0.24]),
+            3
+        ));
+        // Halved within the window.
+        assert!(!restoration_wandering(
+            &restoring(&[0.3, 0.2, 0.25, 0.09, 0.24]),
+            3
+        ));
+        // A subproblem step in the window.
+        let mut mixed = restoring(&[0.3, 0.2, 0.25, 0.21, 0.24]);
+        mixed[3].kind = StepKind::Subproblem;
+        assert!(!restoration_wandering(&mixed, 3));
     }
 
     #[test]
