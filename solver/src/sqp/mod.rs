@@ -158,6 +158,12 @@ pub(crate) struct State {
     /// The cones the last subproblem held, with their multipliers (for
     /// [`HessianModel::Exact`]).
     pub(crate) held_cones: Vec<(usize, f64)>,
+    /// Whether the next iteration solves the elastic subproblem first
+    /// (after a restoration step whose linearisation stayed inconsistent).
+    pub(crate) elastic_first: bool,
+    /// The elastic subproblem solved first at this point, for the
+    /// restoration should the normal subproblem be infeasible.
+    pub(crate) elastic_step: Option<restoration::ElasticStep>,
 }
 
 /// What every step of an iteration reads: its number, its clock and the
@@ -243,6 +249,9 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     /// is infeasible, the termination test, the line search, the update.
     fn iteration(&mut self, iter: usize) -> Flow {
         let start = self.begin(iter);
+        if let Some(flow) = self.elastic_first(&start) {
+            return flow;
+        }
         let sub = match self.subproblem(&start) {
             Ok(sub) => sub,
             Err(flow) => return flow,

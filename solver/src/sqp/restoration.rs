@@ -9,7 +9,7 @@ use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::sqp::log::{IterationLog, StepKind};
 use crate::sqp::merit::{Merit, inf_norm};
 use crate::sqp::subproblem::Subproblem;
-use crate::sqp::{Flow, Sqp, Start, along};
+use crate::sqp::{Flow, HessianModel, Sqp, Start, along, diagonal};
 use crate::status::Status;
 
 /// The elastic (ℓ1-relaxed) subproblem used when the linearisation is
@@ -109,42 +109,127 @@ impl Elastic {
     }
 }
 
+/// An elastic subproblem solved at the current point.
+pub(crate) struct ElasticStep {
+    /// The step in the NLP's variables.
+    d: Vec<f64>,
+    /// The duals of the constraint rows (and the rest of Clarabel's).
+    z: Vec<f64>,
+    /// The least linearised ℓ1 violation (the slack sum).
+    lin_viol: f64,
+    /// Its interior-point iterations.
+    its: u32,
+    /// The proximal weight it was solved with.
+    prox: f64,
+}
+
+/// A restoration step is followed by the elastic subproblem first when the
+/// previous one's least linearised violation was above this share of the
+/// violation: a linearisation that cannot come within it of feasibility is
+/// infeasible, and the normal subproblem's proof of that is saved.
+const ELASTIC_FIRST_SHARE: f64 = 1e-4;
+
 impl<P: Nlp + Send> Sqp<'_, P> {
+    /// The elastic subproblem at the current point with Hessian values
+    /// `hess` (the NLP's pattern), timed; `None` when it is not solved.
+    fn elastic_step(&mut self, hess: &[f64]) -> Option<ElasticStep> {
+        let clock = Instant::now();
+        if self.ws.elastic.is_none() {
+            let mut el = Elastic::new(&*self.nlp, self.settings.kkt_solver, self.qp_tol);
+            el.qp.set_refinement(self.settings.kkt_refinement);
+            self.ws.elastic = Some(el);
+        }
+        let rho_e = 1e3 * self.st.merit.rho.max(1.0);
+        let prox = self.st.prox;
+        let el = self.ws.elastic.as_mut()?;
+        let solved = el.solve(hess, &self.ev, &self.y, rho_e, prox);
+        self.run.timing.qp += clock.elapsed().as_secs_f64();
+        let (d, z, lin_viol, its) = solved?;
+        self.run.qp_iterations += u64::from(its);
+        Some(ElasticStep {
+            d,
+            z,
+            lin_viol,
+            its,
+            prox,
+        })
+    }
+
+    /// After a restoration step whose linearisation stayed clearly
+    /// inconsistent ([`Settings::elastic_first`]): the elastic subproblem
+    /// first, and its restoration step where it is still so (`Some`).
+    /// Otherwise the iteration goes on with the normal subproblem, the
+    /// elastic solution kept for the restoration should that be infeasible.
+    /// Reason: while a run restores, proving each normal subproblem
+    /// infeasible costs about as many interior-point iterations as the
+    /// elastic subproblem itself.
+    pub(crate) fn elastic_first(&mut self, start: &Start) -> Option<Flow> {
+        self.st.elastic_step = None;
+        if !std::mem::take(&mut self.st.elastic_first) || self.ws.exact_curvature.is_some() {
+            return None;
+        }
+        let lam_h: Vec<f64> = match self.settings.hessian {
+            HessianModel::Lagrangian => self.lambda.clone(),
+            HessianModel::Objective | HessianModel::Exact => vec![0.0; self.lambda.len()],
+        };
+        let clock = Instant::now();
+        let hess = self.nlp.hessian(&self.y, &lam_h, self.st.prox, true);
+        if self.settings.newton_kkt.is_some() {
+            self.st.newton_metric = diagonal(self.nlp.dims().n, &self.ws.diagonals[0], &hess);
+        }
+        self.run.timing.hessian += clock.elapsed().as_secs_f64();
+        let step = self.elastic_step(&hess)?;
+        if step.lin_viol > ELASTIC_FIRST_SHARE * start.viol_l1 {
+            return Some(self.restore_along(start, step, 0));
+        }
+        self.st.elastic_step = Some(step);
+        None
+    }
+
     /// One restoration step from the current point (the infeasible
     /// subproblem `sub`): the elastic step with a backtracking search on
     /// the ℓ1 violation alone.
     pub(crate) fn restoration(&mut self, start: &Start, sub: Subproblem) -> Flow {
         let iter = start.iter;
-        let clock = Instant::now();
+        let prox = self.st.prox;
+        let kept = self
+            .st
+            .elastic_step
+            .take()
+            .filter(|e| sub.which == 0 && e.prox == prox);
+        let step = match kept {
+            Some(step) => step,
+            None => {
+                // On the NLP's pattern (the objective's curvature when the
+                // subproblem had the exact one).
+                let hess = if sub.which == 0 {
+                    sub.hess
+                } else {
+                    let mcon = self.nlp.dims().rows();
+                    self.nlp
+                        .hessian(&self.y, &vec![0.0; mcon], self.st.prox, true)
+                };
+                let Some(step) = self.elastic_step(&hess) else {
+                    return Flow::Stop(Status::NumericalError, iter);
+                };
+                step
+            }
+        };
+        self.restore_along(start, step, sub.qp_its)
+    }
+
+    /// The restoration step along the elastic solution `step` (after
+    /// `normal_its` interior-point iterations on the normal subproblem).
+    fn restore_along(&mut self, start: &Start, step: ElasticStep, normal_its: u32) -> Flow {
+        let iter = start.iter;
         let mcon = self.nlp.dims().rows();
-        let (kkt, qp_tol, refinement) = (
-            self.settings.kkt_solver,
-            self.qp_tol,
-            self.settings.kkt_refinement,
-        );
-        if self.ws.elastic.is_none() {
-            let mut el = Elastic::new(&*self.nlp, kkt, qp_tol);
-            el.qp.set_refinement(refinement);
-            self.ws.elastic = Some(el);
-        }
-        // On the NLP's pattern (the objective's curvature when the
-        // subproblem had the exact one).
-        let hess = if sub.which == 0 {
-            sub.hess
-        } else {
-            self.nlp
-                .hessian(&self.y, &vec![0.0; mcon], self.st.prox, true)
-        };
-        let rho_e = 1e3 * self.st.merit.rho.max(1.0);
-        let Some(el) = self.ws.elastic.as_mut() else {
-            return Flow::Stop(Status::NumericalError, iter);
-        };
-        let Some((d, z, lin_viol, its)) = el.solve(&hess, &self.ev, &self.y, rho_e, self.st.prox)
-        else {
-            return Flow::Stop(Status::NumericalError, iter);
-        };
-        self.run.timing.qp += clock.elapsed().as_secs_f64();
-        self.run.qp_iterations += u64::from(its);
+        let ElasticStep {
+            d,
+            z,
+            lin_viol,
+            its,
+            ..
+        } = step;
         // No first-order reduction of the violation is possible: a
         // stationary point of the infeasibility.
         let viol_l1 = start.viol_l1;
@@ -172,7 +257,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         self.run.record(IterationLog {
             step_norm: inf_norm(&d),
             step_length: alpha,
-            qp_iterations: sub.qp_its + its,
+            qp_iterations: normal_its + its,
             ..entry
         });
         self.y = y_new;
@@ -181,6 +266,8 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         if !self.ev.is_finite() {
             return Flow::Stop(Status::NumericalError, iter);
         }
+        self.st.elastic_first =
+            self.settings.elastic_first && lin_viol > ELASTIC_FIRST_SHARE * viol_l1;
         Flow::Next
     }
 

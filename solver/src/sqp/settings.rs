@@ -70,6 +70,12 @@ pub struct Settings {
     /// not see, as far as it can tell a local minimiser of the
     /// infeasibility. `None`: no such test.
     pub restoration_window: Option<usize>,
+    /// After a restoration step whose linearisation stayed clearly
+    /// inconsistent, solve the elastic subproblem before the normal one and
+    /// restore from it where it is still so, without proving the normal
+    /// subproblem infeasible again. Reason: that proof costs about as many
+    /// interior-point iterations as the elastic subproblem.
+    pub elastic_first: bool,
     /// Take active-set Newton steps on the inequality rows and cones a
     /// subproblem with a KKT residual below this held, when it held no
     /// bound; back to the conic subproblem when a step fails, and after a
@@ -248,6 +254,7 @@ impl Default for Settings {
             stall_window: None,
             restoration_stall_steps: RESTORATION_STALL_STEPS,
             restoration_window: None,
+            elastic_first: true,
             newton_kkt: None,
             interior_finish: Some(INTERIOR_ITERATIONS),
             cone_screening: true,

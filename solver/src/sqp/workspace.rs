@@ -177,6 +177,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 newton_after_conic: false,
                 newton_metric: Vec::new(),
                 held_cones: Vec::new(),
+                elastic_first: false,
+                elastic_step: None,
             },
             run,
             handover: if settings.interior_finish.is_some() {
