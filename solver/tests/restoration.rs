@@ -72,9 +72,9 @@ fn assert_same_run(a: &Solution, b: &Solution) {
 
 #[test]
 fn a_long_restoration_is_the_same_in_fewer_interior_point_iterations() {
-    // u_max = 0.5 cannot hold the pendulum at θ_f = 3 against gravity's
-    // sin θ ≈ 0.14 while swinging it there in 4 s from the wrong start:
-    // restoration to a local minimiser of the infeasibility.
+    // u_max = 0.5 cannot pump the energy 1 − cos 3 ≈ 1.99 into the
+    // pendulum within 4 s: restoration to a local minimiser of the
+    // infeasibility.
     let proved = run(3.0, 0.5, false);
     let first = run(3.0, 0.5, true);
     assert_eq!(proved.status, Status::SubproblemInfeasible);
@@ -93,6 +93,14 @@ fn a_run_that_restores_then_converges_reaches_the_same_optimum() {
     let proved = run(3.0, 1.2, false);
     let first = run(3.0, 1.2, true);
     assert_eq!(proved.status, Status::Converged);
-    assert!(restoration_steps(&proved) >= 2, "{:?}", proved.log);
+    // Two restoration steps in a row: the second is where the rule acts.
+    assert!(
+        proved
+            .log
+            .windows(2)
+            .any(|w| w.iter().all(|e| e.kind == StepKind::Restoration)),
+        "{:?}",
+        proved.log
+    );
     assert_same_run(&proved, &first);
 }

@@ -244,19 +244,26 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         s.budget_spent()
     }
 
-    /// One iteration: the subproblem at the current point (or a Newton
-    /// step, or a convergence test that ends the run), restoration if it
-    /// is infeasible, the termination test, the line search, the update.
+    /// One iteration: after a restoration step, the elastic subproblem
+    /// first ([`Settings::elastic_first`]); the subproblem at the current
+    /// point (or a Newton step, or a convergence test that ends the run),
+    /// restoration if it is infeasible, the termination test, the line
+    /// search, the update.
     fn iteration(&mut self, iter: usize) -> Flow {
         let start = self.begin(iter);
         if let Some(flow) = self.elastic_first(&start) {
             return flow;
         }
-        let sub = match self.subproblem(&start) {
+        let mut sub = match self.subproblem(&start) {
             Ok(sub) => sub,
             Err(flow) => return flow,
         };
         self.run.qp_iterations += u64::from(sub.qp_its);
+        if sub.sol.status != QpStatus::Infeasible {
+            // An elastic solution solved first and not needed: its
+            // iterations (already in the run's count) go to this entry.
+            sub.qp_its += self.unused_elastic_iterations();
+        }
         match sub.sol.status {
             QpStatus::Infeasible => return self.restoration(&start, sub),
             QpStatus::Solved => {}

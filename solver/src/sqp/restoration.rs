@@ -9,7 +9,7 @@ use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::sqp::log::{IterationLog, StepKind};
 use crate::sqp::merit::{Merit, inf_norm};
 use crate::sqp::subproblem::Subproblem;
-use crate::sqp::{Flow, HessianModel, Sqp, Start, along, diagonal};
+use crate::sqp::{Flow, HessianModel, Sqp, Start, along};
 use crate::status::Status;
 
 /// The elastic (ℓ1-relaxed) subproblem used when the linearisation is
@@ -123,6 +123,21 @@ pub(crate) struct ElasticStep {
     prox: f64,
 }
 
+/// A restoration step worked out by [`Sqp::plan`], not yet taken.
+enum Plan {
+    /// The run stops as infeasible: no first-order reduction of the
+    /// violation, no accepted step, or too many steps without progress (then
+    /// with the point that step reached and its evaluation).
+    Stop(Option<(Vec<f64>, Evaluation)>),
+    /// The step to `y` of length `alpha`; `stall` the new count of steps
+    /// without progress.
+    Step {
+        y: Vec<f64>,
+        alpha: f64,
+        stall: usize,
+    },
+}
+
 /// A restoration step is followed by the elastic subproblem first when the
 /// previous one's least linearised violation was above this share of the
 /// violation: a linearisation that cannot come within it of feasibility is
@@ -155,35 +170,58 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         })
     }
 
+    /// Whether the elastic solution `step` shows the linearisation at the
+    /// current point inconsistent beyond doubt: its least linearised
+    /// violation above [`ELASTIC_FIRST_SHARE`] of the violation and above
+    /// the slack sum the elastic subproblem's own tolerance could leave on
+    /// a consistent one (each slack within it).
+    fn clearly_inconsistent(&self, step: &ElasticStep, viol_l1: f64) -> bool {
+        let floor = self
+            .ws
+            .elastic
+            .as_ref()
+            .map_or(f64::INFINITY, |el| el.n_slack as f64 * self.qp_tol);
+        step.lin_viol > ELASTIC_FIRST_SHARE * viol_l1 && step.lin_viol > floor
+    }
+
     /// After a restoration step whose linearisation stayed clearly
     /// inconsistent ([`Settings::elastic_first`]): the elastic subproblem
-    /// first, and its restoration step where it is still so (`Some`).
-    /// Otherwise the iteration goes on with the normal subproblem, the
-    /// elastic solution kept for the restoration should that be infeasible.
-    /// Reason: while a run restores, proving each normal subproblem
-    /// infeasible costs about as many interior-point iterations as the
-    /// elastic subproblem itself.
+    /// first, and its restoration step where it is still so and the step
+    /// does not stop the run (`Some`). Otherwise the iteration goes on with
+    /// the normal subproblem, the elastic solution kept for the restoration
+    /// should that be infeasible. Reasons: while a run restores, proving
+    /// each normal subproblem infeasible costs about as many interior-point
+    /// iterations as the elastic subproblem itself; a run only stops as
+    /// infeasible after a proof.
     pub(crate) fn elastic_first(&mut self, start: &Start) -> Option<Flow> {
         self.st.elastic_step = None;
         if !std::mem::take(&mut self.st.elastic_first) || self.ws.exact_curvature.is_some() {
             return None;
         }
+        // The normal subproblem's Hessian (`Sqp::hessian_model` without the
+        // exact curvature, which this rule leaves out).
         let lam_h: Vec<f64> = match self.settings.hessian {
             HessianModel::Lagrangian => self.lambda.clone(),
             HessianModel::Objective | HessianModel::Exact => vec![0.0; self.lambda.len()],
         };
         let clock = Instant::now();
         let hess = self.nlp.hessian(&self.y, &lam_h, self.st.prox, true);
-        if self.settings.newton_kkt.is_some() {
-            self.st.newton_metric = diagonal(self.nlp.dims().n, &self.ws.diagonals[0], &hess);
-        }
         self.run.timing.hessian += clock.elapsed().as_secs_f64();
         let step = self.elastic_step(&hess)?;
-        if step.lin_viol > ELASTIC_FIRST_SHARE * start.viol_l1 {
-            return Some(self.restore_along(start, step, 0));
+        if self.clearly_inconsistent(&step, start.viol_l1) {
+            let plan = self.plan(start, &step);
+            if !matches!(plan, Plan::Stop(_)) {
+                return Some(self.take(start, step, plan, 0));
+            }
         }
         self.st.elastic_step = Some(step);
         None
+    }
+
+    /// The interior-point iterations of an elastic solution kept by
+    /// [`Sqp::elastic_first`] and not used this iteration (for the log).
+    pub(crate) fn unused_elastic_iterations(&mut self) -> u32 {
+        self.st.elastic_step.take().map_or(0, |e| e.its)
     }
 
     /// One restoration step from the current point (the infeasible
@@ -192,11 +230,15 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     pub(crate) fn restoration(&mut self, start: &Start, sub: Subproblem) -> Flow {
         let iter = start.iter;
         let prox = self.st.prox;
-        let kept = self
-            .st
-            .elastic_step
-            .take()
-            .filter(|e| sub.which == 0 && e.prox == prox);
+        let mut normal_its = sub.qp_its;
+        let kept = match self.st.elastic_step.take() {
+            Some(e) if sub.which == 0 && e.prox == prox => Some(e),
+            Some(e) => {
+                normal_its += e.its;
+                None
+            }
+            None => None,
+        };
         let step = match kept {
             Some(step) => step,
             None => {
@@ -215,59 +257,69 @@ impl<P: Nlp + Send> Sqp<'_, P> {
                 step
             }
         };
-        self.restore_along(start, step, sub.qp_its)
+        let plan = self.plan(start, &step);
+        self.take(start, step, plan, normal_its)
     }
 
-    /// The restoration step along the elastic solution `step` (after
-    /// `normal_its` interior-point iterations on the normal subproblem).
-    fn restore_along(&mut self, start: &Start, step: ElasticStep, normal_its: u32) -> Flow {
-        let iter = start.iter;
-        let mcon = self.nlp.dims().rows();
-        let ElasticStep {
-            d,
-            z,
-            lin_viol,
-            its,
-            ..
-        } = step;
+    /// The restoration step along the elastic solution `step`, worked out
+    /// without changing the run.
+    fn plan(&mut self, start: &Start, step: &ElasticStep) -> Plan {
         // No first-order reduction of the violation is possible: a
         // stationary point of the infeasibility.
         let viol_l1 = start.viol_l1;
-        if lin_viol >= (1.0 - 1e-6) * viol_l1 {
-            return Flow::Stop(Status::SubproblemInfeasible, iter);
+        if step.lin_viol >= (1.0 - 1e-6) * viol_l1 {
+            return Plan::Stop(None);
         }
-        let Some((y_new, alpha)) = self.restoration_search(&d, viol_l1, viol_l1 - lin_viol) else {
-            return Flow::Stop(Status::SubproblemInfeasible, iter);
+        let Some((y, alpha)) = self.restoration_search(&step.d, viol_l1, viol_l1 - step.lin_viol)
+        else {
+            return Plan::Stop(None);
         };
         // Restoration that no longer reduces the violation has found a
         // local minimiser of the infeasibility.
-        let te = self.nlp.evaluate(&y_new, false);
-        let (new_l1, _) = Merit::violation(&*self.nlp, &te.constraints, &y_new);
-        self.st.restoration_stall = if new_l1 > (1.0 - 1e-3) * viol_l1 {
+        let te = self.nlp.evaluate(&y, false);
+        let (new_l1, _) = Merit::violation(&*self.nlp, &te.constraints, &y);
+        let stall = if new_l1 > (1.0 - 1e-3) * viol_l1 {
             self.st.restoration_stall + 1
         } else {
             0
         };
-        if self.st.restoration_stall >= self.settings.restoration_stall_steps.max(1) {
-            self.y = y_new;
-            self.ev = te;
-            return Flow::Stop(Status::SubproblemInfeasible, iter);
+        if stall >= self.settings.restoration_stall_steps.max(1) {
+            return Plan::Stop(Some((y, te)));
         }
+        Plan::Step { y, alpha, stall }
+    }
+
+    /// Take the planned restoration step (after `normal_its`
+    /// interior-point iterations on the normal subproblem).
+    fn take(&mut self, start: &Start, step: ElasticStep, plan: Plan, normal_its: u32) -> Flow {
+        let iter = start.iter;
+        let (y_new, alpha, stall) = match plan {
+            Plan::Stop(reached) => {
+                if let Some((y, te)) = reached {
+                    self.y = y;
+                    self.ev = te;
+                }
+                return Flow::Stop(Status::SubproblemInfeasible, iter);
+            }
+            Plan::Step { y, alpha, stall } => (y, alpha, stall),
+        };
+        self.st.restoration_stall = stall;
         let entry = self.entry(start, f64::NAN, StepKind::Restoration);
         self.run.record(IterationLog {
-            step_norm: inf_norm(&d),
+            step_norm: inf_norm(&step.d),
             step_length: alpha,
-            qp_iterations: normal_its + its,
+            qp_iterations: normal_its + step.its,
             ..entry
         });
         self.y = y_new;
-        self.lambda.copy_from_slice(&z[..mcon]);
+        let mcon = self.nlp.dims().rows();
+        self.lambda.copy_from_slice(&step.z[..mcon]);
         self.ev = self.nlp.evaluate(&self.y, true);
         if !self.ev.is_finite() {
             return Flow::Stop(Status::NumericalError, iter);
         }
         self.st.elastic_first =
-            self.settings.elastic_first && lin_viol > ELASTIC_FIRST_SHARE * viol_l1;
+            self.settings.elastic_first && self.clearly_inconsistent(&step, start.viol_l1);
         Flow::Next
     }
 

@@ -73,8 +73,10 @@ pub struct Settings {
     /// After a restoration step whose linearisation stayed clearly
     /// inconsistent, solve the elastic subproblem before the normal one and
     /// restore from it where it is still so, without proving the normal
-    /// subproblem infeasible again. Reason: that proof costs about as many
-    /// interior-point iterations as the elastic subproblem.
+    /// subproblem infeasible again (a step that would stop the run waits
+    /// for that proof). Reason: the proof costs about as many
+    /// interior-point iterations as the elastic subproblem. Inert with
+    /// [`HessianModel::Exact`].
     pub elastic_first: bool,
     /// Take active-set Newton steps on the inequality rows and cones a
     /// subproblem with a KKT residual below this held, when it held no
