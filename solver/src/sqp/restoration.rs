@@ -9,7 +9,7 @@ use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::sqp::log::{IterationLog, StepKind};
 use crate::sqp::merit::{Merit, inf_norm};
 use crate::sqp::subproblem::Subproblem;
-use crate::sqp::{Flow, HessianModel, Sqp, Start, along};
+use crate::sqp::{Flow, Sqp, Start, along};
 use crate::status::Status;
 
 /// The elastic (ℓ1-relaxed) subproblem used when the linearisation is
@@ -200,10 +200,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         }
         // The normal subproblem's Hessian (`Sqp::hessian_model` without the
         // exact curvature, which this rule leaves out).
-        let lam_h: Vec<f64> = match self.settings.hessian {
-            HessianModel::Lagrangian => self.lambda.clone(),
-            HessianModel::Objective | HessianModel::Exact => vec![0.0; self.lambda.len()],
-        };
+        let lam_h = self.model_multipliers();
         let clock = Instant::now();
         let hess = self.nlp.hessian(&self.y, &lam_h, self.st.prox, true);
         self.run.timing.hessian += clock.elapsed().as_secs_f64();

@@ -59,10 +59,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
     /// ended before it was solved (converged at the loaded point, a Newton
     /// step taken, non-finite values after it).
     pub(crate) fn subproblem(&mut self, start: &Start) -> Result<Subproblem, Flow> {
-        let lam_h: Vec<f64> = match self.settings.hessian {
-            HessianModel::Lagrangian => self.lambda.clone(),
-            HessianModel::Objective | HessianModel::Exact => vec![0.0; self.lambda.len()],
-        };
+        let lam_h = self.model_multipliers();
         let mut q = self.ev.gradient.clone();
         self.set_subproblem_tolerance();
         let mut qp_its = 0;
@@ -112,6 +109,17 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             }
             self.st.prox = (self.st.prox * 1e3).max(1e-6);
             retries += 1;
+        }
+    }
+
+    /// The multipliers the NLP's Hessian model is evaluated with: the
+    /// current ones for the Lagrangian model, zero for the objective's
+    /// curvature (and for the exact model, whose constraint curvature is
+    /// added apart).
+    pub(crate) fn model_multipliers(&self) -> Vec<f64> {
+        match self.settings.hessian {
+            HessianModel::Lagrangian => self.lambda.clone(),
+            HessianModel::Objective | HessianModel::Exact => vec![0.0; self.lambda.len()],
         }
     }
 
