@@ -22,9 +22,6 @@
 //! is inactive at the full subproblem's solution too, so the step is the
 //! same; the SQP checks that and puts the cone back when it fails.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -109,8 +106,6 @@ pub(crate) struct QpBackend {
     /// Clarabel's iterative refinement of its KKT solves.
     refinement: bool,
     solver: Option<DefaultSolver<f64>>,
-    /// Stops a solve once set ([`QpBackend::set_cancel`]).
-    cancel: Option<Arc<AtomicBool>>,
     /// Why Clarabel refused the last set-up, if it did.
     setup_error: Option<clarabel::solver::SolverError>,
     /// Stored P values (CSC order).
@@ -262,7 +257,6 @@ impl QpBackend {
             tolerance,
             refinement: true,
             solver: None,
-            cancel: None,
             setup_error: None,
         }
     }
@@ -518,14 +512,6 @@ impl QpBackend {
         }
     }
 
-    /// Stop the next solves at the first interior-point iteration after
-    /// `flag` is set (Clarabel's termination callback); `None`: run them to
-    /// the end. For a solve whose result another thread may make
-    /// unnecessary (a Newton step tried alongside it).
-    pub(crate) fn set_cancel(&mut self, flag: Option<Arc<AtomicBool>>) {
-        self.cancel = flag;
-    }
-
     /// Solve the loaded subproblem.
     pub(crate) fn solve(&mut self) -> QpSolution {
         if let Some(r) = self.reduced.as_mut() {
@@ -581,13 +567,6 @@ impl QpBackend {
         let Some(s) = self.solver.as_mut() else {
             return self.failed();
         };
-        match &self.cancel {
-            Some(flag) => {
-                let flag = Arc::clone(flag);
-                s.set_termination_callback(move |_| flag.load(Ordering::Relaxed));
-            }
-            None => s.unset_termination_callback(),
-        }
         s.solve();
         let sol = &s.solution;
         let status = match sol.status {

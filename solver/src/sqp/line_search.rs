@@ -190,7 +190,6 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         self.st.z_step = Some(step.z);
         if step.newton_next.is_some() {
             self.st.newton_set = step.newton_next;
-            self.st.newton_after_conic = true;
         }
         self.reevaluate();
         if !self.ev.is_finite() {

@@ -150,8 +150,6 @@ pub(crate) struct State {
     pub(crate) newton_set: Option<(Vec<usize>, Vec<f64>)>,
     /// The iteration of the last Newton step not taken.
     pub(crate) newton_failed_at: usize,
-    /// Whether the next Newton step follows a conic iteration.
-    pub(crate) newton_after_conic: bool,
     /// The subproblem Hessian's diagonal, the metric of the Newton step's
     /// least-squares corrections.
     pub(crate) newton_metric: Vec<f64>,

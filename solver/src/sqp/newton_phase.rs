@@ -2,14 +2,12 @@
 //! the start of an iteration on the cones the last subproblem held, taken
 //! when the merit accepts the step or its least-squares corrections.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::correction::{LeastSquaresCorrection, Step};
 use crate::newton::{NewtonFailure, NewtonSolver, NewtonStep};
 use crate::nlp::{Evaluation, Nlp};
-use crate::qp::{QpBackend, QpSolution};
+use crate::qp::QpBackend;
 use crate::sqp::log::{IterationLog, StepKind};
 use crate::sqp::merit::{Acceptance, Merit, inf_norm};
 use crate::sqp::{Flow, Settings, Sqp, Start};
@@ -46,9 +44,8 @@ const CAUTIOUS_RELEASE: f64 = 0.25;
 pub(crate) enum NewtonPhase {
     /// The step was taken; the iteration ends with this flow.
     Taken(Flow),
-    /// The step was refused; the subproblem solved alongside it (with its
-    /// time), if it was.
-    Refused(Option<(QpSolution, f64)>),
+    /// The step was refused: the iteration solves the subproblem.
+    Refused,
 }
 
 /// A taken step: the point it reached, the step and the items it held.
@@ -56,11 +53,8 @@ type Taken = (Vec<f64>, NewtonStep, Vec<usize>);
 
 impl<P: Nlp + Send> Sqp<'_, P> {
     /// Try the Newton step on the `held` items (inequality rows, then
-    /// cones: [`crate::newton`]) with multipliers `mu`; the
-    /// first after conic iterations, which usually fails while the held
-    /// set is still wrong, runs on a second thread while this one solves
-    /// the loaded subproblem (stopped through Clarabel's callback if the
-    /// step is taken).
+    /// cones: [`crate::newton`]) with multipliers `mu`, before the loaded
+    /// subproblem is solved (a taken step saves that solve).
     pub(crate) fn newton_phase(
         &mut self,
         start: &Start,
@@ -79,8 +73,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             run,
             ..
         } = self;
-        let (qp, newton, correction) =
-            (&mut ws.backends[which], &mut ws.newton, &mut ws.correction);
+        let (newton, correction) = (&mut ws.newton, &mut ws.correction);
         let (merit, metric) = (&mut st.merit, st.newton_metric.as_slice());
         let nlp: &mut P = nlp;
         let point = Point {
@@ -101,46 +94,14 @@ impl<P: Nlp + Send> Sqp<'_, P> {
                 tools,
             )
         };
-        let mut alongside = None;
-        let taken = if st.newton_after_conic {
-            let flag = Arc::new(AtomicBool::new(false));
-            qp.set_cancel(Some(Arc::clone(&flag)));
-            let (taken, newton_s, sol) = std::thread::scope(|scope| {
-                let step = scope.spawn(|| {
-                    let clock = Instant::now();
-                    let taken = attempt();
-                    if taken.is_some() {
-                        flag.store(true, Ordering::Relaxed);
-                    }
-                    (taken, clock.elapsed().as_secs_f64())
-                });
-                let sol = qp.solve();
-                match step.join() {
-                    Ok((taken, newton_s)) => (taken, newton_s, sol),
-                    Err(panic) => std::panic::resume_unwind(panic),
-                }
-            });
-            qp.set_cancel(None);
-            run.timing.newton += newton_s;
-            alongside = Some((sol, clock.elapsed().as_secs_f64()));
-            taken
-        } else {
-            let taken = attempt();
-            run.timing.newton += clock.elapsed().as_secs_f64();
-            taken
-        };
+        let taken = attempt();
+        run.timing.newton += clock.elapsed().as_secs_f64();
         match taken {
             None => {
                 self.st.newton_failed_at = start.iter;
-                NewtonPhase::Refused(alongside)
+                NewtonPhase::Refused
             }
-            Some(taken) => {
-                // The stopped subproblem's interior-point iterations.
-                if let Some((sol, _)) = &alongside {
-                    self.run.qp_iterations += u64::from(sol.iterations);
-                }
-                NewtonPhase::Taken(self.take_newton_step(start, which, taken))
-            }
+            Some(taken) => NewtonPhase::Taken(self.take_newton_step(start, which, taken)),
         }
     }
 
@@ -178,7 +139,6 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             &held,
             &step.mu,
         ));
-        self.st.newton_after_conic = false;
         self.reevaluate();
         if !self.ev.is_finite() {
             return Flow::Stop(Status::NumericalError, start.iter);

@@ -8,6 +8,7 @@ use crate::nlp::{Evaluation, Nlp};
 use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::sqp::log::{IterationLog, StepKind};
 use crate::sqp::merit::{Merit, inf_norm};
+use crate::sqp::settings::{INEXACT_QP_FACTOR, INEXACT_QP_TOL_MAX};
 use crate::sqp::subproblem::Subproblem;
 use crate::sqp::{Flow, Sqp, Start, along};
 use crate::status::Status;
@@ -121,6 +122,8 @@ pub(crate) struct ElasticStep {
     its: u32,
     /// The proximal weight it was solved with.
     prox: f64,
+    /// The interior-point tolerance it was solved to.
+    tol: f64,
 }
 
 /// A restoration step worked out by [`Sqp::plan`], not yet taken.
@@ -144,10 +147,24 @@ enum Plan {
 /// infeasible, and the normal subproblem's proof of that is saved.
 const ELASTIC_FIRST_SHARE: f64 = 1e-4;
 
+/// The interior-point tolerance of the elastic subproblem at a point of
+/// scaled violation `viol_inf`: [`INEXACT_QP_FACTOR`] of it, within
+/// `[tight, INEXACT_QP_TOL_MAX]`, or `tight` without inexact subproblems.
+/// Reason: a restoration step only has to reduce the violation, so its
+/// accuracy follows the violation as the normal subproblem's follows the
+/// KKT residual.
+fn elastic_tolerance(viol_inf: f64, tight: f64, inexact: bool) -> f64 {
+    if inexact && viol_inf.is_finite() {
+        (INEXACT_QP_FACTOR * viol_inf).clamp(tight, INEXACT_QP_TOL_MAX.max(tight))
+    } else {
+        tight
+    }
+}
+
 impl<P: Nlp + Send> Sqp<'_, P> {
     /// The elastic subproblem at the current point with Hessian values
     /// `hess` (the NLP's pattern), timed; `None` when it is not solved.
-    fn elastic_step(&mut self, hess: &[f64]) -> Option<ElasticStep> {
+    fn elastic_step(&mut self, hess: &[f64], viol_inf: f64) -> Option<ElasticStep> {
         let clock = Instant::now();
         if self.ws.elastic.is_none() {
             let mut el = Elastic::new(&*self.nlp, self.settings.kkt_solver, self.qp_tol);
@@ -156,7 +173,9 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         }
         let rho_e = 1e3 * self.st.merit.rho.max(1.0);
         let prox = self.st.prox;
+        let tol = elastic_tolerance(viol_inf, self.qp_tol, self.settings.inexact_subproblems);
         let el = self.ws.elastic.as_mut()?;
+        el.qp.set_tolerance(tol);
         let solved = el.solve(hess, &self.ev, &self.y, rho_e, prox);
         self.run.timing.qp += clock.elapsed().as_secs_f64();
         let (d, z, lin_viol, its) = solved?;
@@ -167,6 +186,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             lin_viol,
             its,
             prox,
+            tol,
         })
     }
 
@@ -180,7 +200,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             .ws
             .elastic
             .as_ref()
-            .map_or(f64::INFINITY, |el| el.n_slack as f64 * self.qp_tol);
+            .map_or(f64::INFINITY, |el| el.n_slack as f64 * step.tol);
         step.lin_viol > ELASTIC_FIRST_SHARE * viol_l1 && step.lin_viol > floor
     }
 
@@ -204,7 +224,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         let clock = Instant::now();
         let hess = self.nlp.hessian(&self.y, &lam_h, self.st.prox, true);
         self.run.timing.hessian += clock.elapsed().as_secs_f64();
-        let step = self.elastic_step(&hess)?;
+        let step = self.elastic_step(&hess, start.viol_inf)?;
         if self.clearly_inconsistent(&step, start.viol_l1) {
             let plan = self.plan(start, &step);
             if !matches!(plan, Plan::Stop(_)) {
@@ -248,7 +268,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
                     self.nlp
                         .hessian(&self.y, &vec![0.0; mcon], self.st.prox, true)
                 };
-                let Some(step) = self.elastic_step(&hess) else {
+                let Some(step) = self.elastic_step(&hess, start.viol_inf) else {
                     return Flow::Stop(Status::NumericalError, iter);
                 };
                 step
@@ -339,5 +359,25 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             alpha *= 0.5;
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_elastic_tolerance_follows_the_violation_within_its_range() {
+        let tight = 1e-9;
+        // Far from feasibility: the loosest.
+        assert_eq!(elastic_tolerance(2.0, tight, true), INEXACT_QP_TOL_MAX);
+        // In between: a share of the violation.
+        let t = elastic_tolerance(1e-4, tight, true);
+        assert!((t - INEXACT_QP_FACTOR * 1e-4).abs() < 1e-20, "{t}");
+        // Near feasibility, without inexact subproblems, or with no
+        // violation to measure: tight.
+        assert_eq!(elastic_tolerance(1e-8, tight, true), tight);
+        assert_eq!(elastic_tolerance(2.0, tight, false), tight);
+        assert_eq!(elastic_tolerance(f64::NAN, tight, true), tight);
     }
 }

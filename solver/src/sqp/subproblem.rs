@@ -80,16 +80,13 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             if let Some(flow) = self.converged_at_loaded_point(start, which) {
                 return Err(flow);
             }
-            let mut alongside = None;
             if retries == 0
                 && let Some(set) = self.st.newton_set.take()
+                && let NewtonPhase::Taken(flow) = self.newton_phase(start, which, set)
             {
-                match self.newton_phase(start, which, set) {
-                    NewtonPhase::Taken(flow) => return Err(flow),
-                    NewtonPhase::Refused(sol) => alongside = sol,
-                }
+                return Err(flow);
             }
-            let sol = self.solve_loaded(which, alongside);
+            let sol = self.solve_loaded(which);
             qp_its += sol.iterations;
             if sol.status == QpStatus::Solved && self.release_near_step(&sol.d) {
                 continue;
@@ -195,18 +192,11 @@ impl<P: Nlp + Send> Sqp<'_, P> {
         Some(Flow::Stop(Status::Converged, start.iter - 1))
     }
 
-    /// Solve the loaded subproblem (or take the one solved alongside a
-    /// refused Newton step, with its time), duals in the exact cones' form.
-    fn solve_loaded(&mut self, which: usize, alongside: Option<(QpSolution, f64)>) -> QpSolution {
+    /// Solve the loaded subproblem, duals in the exact cones' form.
+    fn solve_loaded(&mut self, which: usize) -> QpSolution {
         let clock = Instant::now();
         let qp = &mut self.ws.backends[which];
-        let mut sol = match alongside {
-            Some((sol, qp_s)) => {
-                self.run.timing.qp += qp_s;
-                sol
-            }
-            None => qp.solve(),
-        };
+        let mut sol = qp.solve();
         qp.exact_form_duals(&self.y, &mut sol.z);
         self.run.timing.qp += clock.elapsed().as_secs_f64();
         sol

@@ -174,7 +174,6 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 z_step: None,
                 newton_set: None,
                 newton_failed_at: 0,
-                newton_after_conic: false,
                 newton_metric: Vec::new(),
                 held_cones: Vec::new(),
                 elastic_first: false,
