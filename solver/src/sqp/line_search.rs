@@ -34,7 +34,7 @@ pub(crate) struct Found {
     pub(crate) qp_its: u32,
 }
 
-impl<P: Nlp + Send> Sqp<'_, P> {
+impl<P: Nlp> Sqp<'_, P> {
     /// Backtrack from the full step on the merit function, with the
     /// penalty raised above the step's multipliers; corrections are tried
     /// at the full step. `None`: no acceptable point above the smallest

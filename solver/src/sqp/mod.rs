@@ -57,7 +57,7 @@ use workspace::Workspace;
 /// and [`SolverError::Backend`] when Clarabel refuses a subproblem's set-up.
 /// Every numerical outcome, converged or not, is an `Ok` with its
 /// [`Status`].
-pub fn solve<P: Nlp + Send>(
+pub fn solve<P: Nlp>(
     nlp: &mut P,
     y0: Vec<f64>,
     settings: &Settings,
@@ -192,7 +192,7 @@ pub(crate) struct Sqp<'a, P: Nlp> {
     pub(crate) checkpoint_asked: bool,
 }
 
-impl<P: Nlp + Send> Sqp<'_, P> {
+impl<P: Nlp> Sqp<'_, P> {
     /// The main loop: the stop tests, then one iteration, until a step
     /// stops it or the iteration limit is reached.
     fn run(&mut self, first: usize) -> (Status, usize) {

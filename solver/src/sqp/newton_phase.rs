@@ -51,7 +51,7 @@ pub(crate) enum NewtonPhase {
 /// A taken step: the point it reached, the step and the items it held.
 type Taken = (Vec<f64>, NewtonStep, Vec<usize>);
 
-impl<P: Nlp + Send> Sqp<'_, P> {
+impl<P: Nlp> Sqp<'_, P> {
     /// Try the Newton step on the `held` items (inequality rows, then
     /// cones: [`crate::newton`]) with multipliers `mu`, before the loaded
     /// subproblem is solved (a taken step saves that solve).

@@ -8,7 +8,7 @@ use crate::nlp::{Evaluation, Nlp};
 use crate::qp::{KktSolver, QpBackend, QpStatus};
 use crate::sqp::log::{IterationLog, StepKind};
 use crate::sqp::merit::{Merit, inf_norm};
-use crate::sqp::settings::{INEXACT_QP_FACTOR, INEXACT_QP_TOL_MAX};
+use crate::sqp::settings::inexact_tolerance;
 use crate::sqp::subproblem::Subproblem;
 use crate::sqp::{Flow, Sqp, Start, along};
 use crate::status::Status;
@@ -148,20 +148,19 @@ enum Plan {
 const ELASTIC_FIRST_SHARE: f64 = 1e-4;
 
 /// The interior-point tolerance of the elastic subproblem at a point of
-/// scaled violation `viol_inf`: [`INEXACT_QP_FACTOR`] of it, within
-/// `[tight, INEXACT_QP_TOL_MAX]`, or `tight` without inexact subproblems.
-/// Reason: a restoration step only has to reduce the violation, so its
-/// accuracy follows the violation as the normal subproblem's follows the
-/// KKT residual.
+/// scaled violation `viol_inf` ([`inexact_tolerance`] of it), or `tight`
+/// without inexact subproblems. Reason: a restoration step only has to
+/// reduce the violation, so its accuracy follows the violation as the
+/// normal subproblem's follows the KKT residual.
 fn elastic_tolerance(viol_inf: f64, tight: f64, inexact: bool) -> f64 {
     if inexact && viol_inf.is_finite() {
-        (INEXACT_QP_FACTOR * viol_inf).clamp(tight, INEXACT_QP_TOL_MAX.max(tight))
+        inexact_tolerance(viol_inf, tight)
     } else {
         tight
     }
 }
 
-impl<P: Nlp + Send> Sqp<'_, P> {
+impl<P: Nlp> Sqp<'_, P> {
     /// The elastic subproblem at the current point with Hessian values
     /// `hess` (the NLP's pattern), timed; `None` when it is not solved.
     fn elastic_step(&mut self, hess: &[f64], viol_inf: f64) -> Option<ElasticStep> {
@@ -365,6 +364,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sqp::settings::{INEXACT_QP_FACTOR, INEXACT_QP_TOL_MAX};
 
     #[test]
     fn the_elastic_tolerance_follows_the_violation_within_its_range() {

@@ -186,6 +186,14 @@ pub(crate) const INEXACT_QP_FACTOR: f64 = 1e-3;
 /// multipliers near a solution stall the iteration.
 pub(crate) const INEXACT_KKT_MIN: f64 = 1e-4;
 
+/// The interior-point tolerance of an inexact subproblem at a point whose
+/// residual (the KKT residual for the normal subproblem, the violation for
+/// the elastic one) is `residual`: [`INEXACT_QP_FACTOR`] of it, within
+/// `[tight, INEXACT_QP_TOL_MAX]`.
+pub(crate) fn inexact_tolerance(residual: f64, tight: f64) -> f64 {
+    (INEXACT_QP_FACTOR * residual).clamp(tight, INEXACT_QP_TOL_MAX.max(tight))
+}
+
 /// The curvature in the subproblem Hessian (always convexified per node
 /// block by eigenvalue clipping).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

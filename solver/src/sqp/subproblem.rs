@@ -10,7 +10,7 @@ use crate::nlp::Nlp;
 use crate::qp::{QpSolution, QpStatus};
 use crate::sqp::log::StepKind;
 use crate::sqp::newton_phase::NewtonPhase;
-use crate::sqp::settings::{INEXACT_KKT_MIN, INEXACT_QP_FACTOR, INEXACT_QP_TOL_MAX};
+use crate::sqp::settings::{INEXACT_KKT_MIN, inexact_tolerance};
 use crate::sqp::termination::{converged_at_step, kkt_residuals};
 use crate::sqp::{Flow, HessianModel, Sqp, Start, diagonal, step_norm};
 use crate::status::Status;
@@ -38,7 +38,7 @@ pub(crate) struct Subproblem {
     pub(crate) z: Vec<f64>,
 }
 
-impl<P: Nlp + Send> Sqp<'_, P> {
+impl<P: Nlp> Sqp<'_, P> {
     /// Inexact subproblems far from the solution: the interior-point
     /// tolerance follows the last KKT residual, down to the final one.
     fn set_subproblem_tolerance(&mut self) {
@@ -46,7 +46,7 @@ impl<P: Nlp + Send> Sqp<'_, P> {
             return;
         }
         let loose = if self.st.last_kkt >= INEXACT_KKT_MIN {
-            (INEXACT_QP_FACTOR * self.st.last_kkt).clamp(self.qp_tol, INEXACT_QP_TOL_MAX)
+            inexact_tolerance(self.st.last_kkt, self.qp_tol)
         } else {
             self.qp_tol
         };
