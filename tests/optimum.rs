@@ -205,6 +205,42 @@ fn the_steering_leaves_the_fig5_basin() {
     assert_eq!(chosen.start, steered.start);
 }
 
+/// The refinement runs beside each steering round on two threads (of the
+/// path that is best when the round starts, stopped when the round adopts
+/// another) and after the steering on one: on the Fig. 5 yaw, whose first
+/// round adopts and whose second does not, both give the same answer, bit
+/// for bit, on the same meshes.
+#[test]
+fn the_refinement_beside_the_steering_is_the_refinement_after_it() {
+    let p = Problem::load(&root().join("problems/yaw90_gg.json")).unwrap();
+    let one = pipeline::run_on(p.clone(), None, false, 1).unwrap();
+    let two = pipeline::run_on(p, None, false, 2).unwrap();
+    let adopted =
+        |r: &pipeline::Solve| -> Vec<bool> { r.steering.iter().map(|s| s.adopted).collect() };
+    assert_eq!(adopted(&one), vec![true, false]);
+    assert_eq!(adopted(&two), adopted(&one));
+    let key = |r: &pipeline::Solve| {
+        let meshes: Vec<(Vec<usize>, usize, u64)> = r
+            .mesh_history
+            .iter()
+            .map(|m| {
+                (
+                    m.nodes_per_segment.clone(),
+                    m.iterations,
+                    m.peak_dense_nms.to_bits(),
+                )
+            })
+            .collect();
+        (
+            r.status,
+            r.plan.objective_si().to_bits(),
+            r.peak_dense_nms().to_bits(),
+            meshes,
+        )
+    };
+    assert_eq!(key(&one), key(&two));
+}
+
 /// A 90° turn about the Euler axis [1, 1, 1] with the gravity gradient
 /// (`bench/peer/probes/axis111_90_gg.json`, not a shipped file): no
 /// steered start converges within the limit, and the one that stalls

@@ -17,7 +17,7 @@ pub mod status;
 pub mod steer;
 pub mod verify;
 
-use zpm_solver::{Guess, Mesh, Settings, SolverError};
+use zpm_solver::{Guess, Interrupt, Mesh, Settings, SolverError};
 
 pub use dense::{DENSE_POINTS, Dense, sample};
 pub use plan::Plan;
@@ -124,13 +124,23 @@ fn run_knowing(
     let Some(chosen) = solves.into_iter().nth(best) else {
         unreachable!("at least one start")
     };
-    let (best, chosen, steering) = steer::descend(
+    // The refinement of the path that is best when a steering round starts,
+    // beside the round (stopped if the round replaces that path).
+    let refine_ahead = |i: usize, solve: Solve, stop: Interrupt| {
+        let settings = Settings {
+            interrupt: Some(stop),
+            ..settings.clone()
+        };
+        refined(&p, solve, chosen_starts[i], &settings)
+    };
+    let (best, chosen, steering, ahead) = steer::descend(
         &p,
         &first,
         chosen_starts,
         &settings,
         threads.max(1),
         (best, chosen),
+        Some(&refine_ahead),
     )?;
     for (i, rec) in records.iter_mut().enumerate() {
         rec.chosen = i == best;
@@ -139,7 +149,10 @@ fn run_knowing(
     let before_s = starts_s + steer::time_s(&steering);
     let start = chosen_starts[best];
     let own = chosen.time_s;
-    let mut r = refined(&p, chosen, start, &settings)?;
+    let mut r = match ahead {
+        Some(r) => r?,
+        None => refined(&p, chosen, start, &settings)?,
+    };
     r.time_s += before_s - own;
     r.starts = records;
     r.steering = steering;

@@ -109,6 +109,14 @@ impl Screen {
         self.changed.notify_all();
     }
 
+    /// Hold a slot for work beside the starts (no start of its own, no
+    /// report), until the returned guard drops: the starts then run on one
+    /// slot fewer, so the threads stay within the cores.
+    pub fn reserve(self: &Arc<Self>) -> Reserved {
+        self.lock().running += 1;
+        Reserved(Arc::clone(self))
+    }
+
     /// Start `i`'s report, once: later ones are ignored (a start that
     /// reported at the screening tolerance keeps that report).
     pub fn report(&self, i: usize, objective: Option<f64>) {
@@ -190,6 +198,15 @@ impl Drop for Hold {
     fn drop(&mut self) {
         self.screen.report(self.i, None);
         self.screen.release();
+    }
+}
+
+/// A slot held by [`Screen::reserve`], given back on drop.
+pub struct Reserved(Arc<Screen>);
+
+impl Drop for Reserved {
+    fn drop(&mut self) {
+        self.0.release();
     }
 }
 

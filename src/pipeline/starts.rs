@@ -9,6 +9,8 @@
 //! start clearly above the others part-way is stopped there
 //! ([`screen`](crate::pipeline::screen)).
 
+use std::sync::Arc;
+
 use serde::Serialize;
 use zpm_solver::{Checkpoint, Mesh, Settings, SolverError};
 
@@ -136,21 +138,48 @@ pub fn solve_all(
     settings: &Settings,
     threads: usize,
 ) -> Result<Vec<Solve>, SolverError> {
+    let screen = screening(mirror_of, starts.len(), threads);
+    solve_all_on(&screen, p, mesh, starts, mirror_of, settings)
+}
+
+/// The starts of `0..n` that are solved: all but the mirror images.
+fn solved_starts(mirror_of: &[Option<usize>], n: usize) -> Vec<usize> {
+    (0..n)
+        .filter(|&i| mirror_of.get(i).copied().flatten().is_none())
+        .collect()
+}
+
+/// The screening of `n` starts but the mirror images `mirror_of` names, on
+/// `threads` slots, for [`solve_all_on`] (a caller may
+/// [`Screen::reserve`] a slot of it for other work).
+pub fn screening(mirror_of: &[Option<usize>], n: usize, threads: usize) -> Arc<Screen> {
+    Screen::new(solved_starts(mirror_of, n).len(), threads)
+}
+
+/// [`solve_all`] on the slots of `screen` (from [`screening`] of the same
+/// starts).
+///
+/// # Errors
+/// The first [`SolverError`] of any start.
+pub fn solve_all_on(
+    screen: &Arc<Screen>,
+    p: &Problem,
+    mesh: &Mesh,
+    starts: &[Start],
+    mirror_of: &[Option<usize>],
+    settings: &Settings,
+) -> Result<Vec<Solve>, SolverError> {
     let settings = &Settings {
         stall_window: settings.stall_window.or(Some(START_STALL_WINDOW)),
         ..settings.clone()
     };
-    let solved: Vec<usize> = (0..starts.len())
-        .filter(|&i| mirror_of.get(i).copied().flatten().is_none())
-        .collect();
     // The screening numbers the solved starts 0, 1, … in start order.
-    let screen = Screen::new(solved.len(), threads);
+    let solved = solved_starts(mirror_of, starts.len());
     let results: Vec<Result<Solve, SolverError>> = std::thread::scope(|scope| {
         let handles: Vec<_> = solved
             .iter()
             .enumerate()
             .map(|(k, &i)| {
-                let screen = &screen;
                 scope.spawn(move || {
                     let _hold = Hold::take(screen, k);
                     let r = solve_start(p, mesh, starts[i], settings, screen.checkpoint(k));

@@ -16,10 +16,13 @@
 //! with a peak are steered: for the others a lower peak says nothing of
 //! the objective.
 
+use std::sync::Arc;
+
 use serde::Serialize;
-use zpm_solver::{Mesh, Settings, SolverError};
+use zpm_solver::{Interrupt, Mesh, Settings, SolverError};
 
 use crate::ocp::{self, GuessKind, Start};
+use crate::pipeline::screen::Screen;
 use crate::pipeline::starts::{self, SAME_OPTIMUM, StartRecord};
 use crate::pipeline::{Solve, SolveStatus, run_from};
 use crate::problem::{ObjectiveKind, Problem};
@@ -185,28 +188,40 @@ pub fn release_order(solves: &[Solve], best_objective: f64) -> Vec<usize> {
     stalled.into_iter().chain(converged).collect()
 }
 
+/// Work done beside a steering round on a slot of its own, for the path
+/// that is best when the round starts (its index in the start list, its
+/// solve), stopped by the flag when the round replaces that path: the
+/// refinement, which the answer needs unless the round finds a lower basin.
+pub type Ahead<'a, R> = &'a (dyn Fn(usize, Solve, Interrupt) -> R + Sync);
+
 /// Steer from `best`, the solve of `list[chosen]` on `mesh` (the best of
 /// the multi-start): the index in `list` of the start whose path is now
-/// best, that path, and the rounds. Each round solves the [`steered`]
-/// starts of `list`.
+/// best, that path, the rounds, and `ahead`'s result for that path if it
+/// ran beside the last round. Each round solves the [`steered`] starts of
+/// `list`. With `ahead` and two threads or more, each round runs it for the
+/// round's best path on one of the slots: the last round adopts nothing
+/// (or the steering would go on), so the work it needs after the steering
+/// is done by then. The steering's own results do not depend on it.
 ///
 /// # Errors
 /// The first [`SolverError`] of any solve.
-pub fn descend(
+pub fn descend<R: Send>(
     p: &Problem,
     mesh: &Mesh,
     list: &[Start],
     settings: &Settings,
     threads: usize,
     (mut chosen, mut best): (usize, Solve),
-) -> Result<(usize, Solve, Vec<SteerRound>), SolverError> {
+    ahead: Option<Ahead<'_, R>>,
+) -> Result<(usize, Solve, Vec<SteerRound>, Option<R>), SolverError> {
     let mut rounds = Vec::new();
     let index: Vec<usize> = (0..list.len()).filter(|&i| steered(list[i])).collect();
     if !applies(p) || index.is_empty() {
-        return Ok((chosen, best, rounds));
+        return Ok((chosen, best, rounds, None));
     }
     let subset: Vec<Start> = index.iter().map(|&i| list[i]).collect();
     let mirror_of = starts::mirrors(p, mesh, &subset);
+    let ahead = ahead.filter(|_| threads >= 2);
     for _ in 0..STEER_ROUNDS {
         let Some(peak) = best
             .plan
@@ -216,83 +231,129 @@ pub fn descend(
             break;
         };
         let limit = limit_nms(p, peak);
-        let mut steered = p.clone();
-        steered.constraints.momentum_max_nms = Some(limit);
-        let solves = starts::solve_all(
-            &steered,
-            mesh,
-            &subset,
-            &mirror_of,
-            &steered_settings(settings),
-            threads,
-        )?;
-        let order = release_order(&solves, best.plan.objective_si());
-        let mut time_s: f64 = solves.iter().map(|r| r.time_s).sum();
-        let mut records = starts::records(
-            &subset,
-            &solves,
-            &mirror_of,
-            order.first().copied().unwrap_or(0),
-        );
-        for r in &mut records {
-            // Mirrors by their index in `solver.starts`.
-            r.mirror_of = r.mirror_of.map(|m| index[m]);
-        }
-        // The release is warm: no coarse presolve.
-        let mut free = p.clone();
-        free.solver.presolve = Some(false);
-        let start_settings = Settings {
-            stall_window: Some(starts::START_STALL_WINDOW),
-            ..settings.clone()
-        };
-        let mut releases = Vec::new();
-        let mut adopted = None;
-        for &j in &order {
-            let Some(guess) = solves[j].plan.solution.as_guess() else {
-                continue;
-            };
-            let mut r = run_from(
-                &free,
-                Some(mesh.clone()),
-                subset[j].sense,
-                guess,
-                &start_settings,
-            )?;
-            r.problem = p.clone();
-            time_s += r.time_s;
-            let (objective, best_objective) = (r.plan.objective_si(), best.plan.objective_si());
-            let lower = best_objective - SAME_OPTIMUM * best_objective.abs().max(f64::MIN_POSITIVE);
-            releases.push(Released {
-                start: index[j],
-                steered_status: solves[j].status,
-                status: r.status,
-                objective,
-                best_objective,
-                peak_nodes_nms: r.plan.peak_nodes_nms(),
-                iterations: r.plan.solution.iterations,
+        let screen = starts::screening(&mirror_of, subset.len(), threads);
+        let stop = settings.interrupt.clone().unwrap_or_default().child();
+        let (round, adopted, beside) = std::thread::scope(|scope| {
+            let beside = ahead.map(|f| {
+                let slot = screen.reserve();
+                let (solve, stop) = (best.clone(), stop.clone());
+                scope.spawn(move || {
+                    let _slot = slot;
+                    f(chosen, solve, stop)
+                })
             });
-            if r.status.sqp_converged() && objective < lower {
-                adopted = Some((j, r));
-                break;
+            let outcome = round(
+                p,
+                mesh,
+                (&subset, &index, &mirror_of),
+                settings,
+                &screen,
+                (&best, limit),
+            );
+            // Work for a path the round replaced (or never got to) is not needed.
+            if !matches!(outcome, Ok((_, None))) {
+                stop.raise();
             }
-        }
-        let last = releases.last().map(|rel| rel.start);
-        for (i, r) in records.iter_mut().enumerate() {
-            r.chosen = Some(index[i]) == last;
-        }
-        rounds.push(SteerRound {
-            limit_nms: limit,
-            starts: records,
-            releases,
-            adopted: adopted.is_some(),
-            time_s,
-        });
+            let beside = beside.map(|h| {
+                h.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            });
+            outcome.map(|(round, adopted)| (round, adopted, beside))
+        })?;
+        rounds.push(round);
         let Some((j, r)) = adopted else {
-            break;
+            return Ok((chosen, best, rounds, beside));
         };
         (chosen, best) = (index[j], r);
     }
-    Ok((chosen, best, rounds))
+    Ok((chosen, best, rounds, None))
+}
+
+/// One steering round within `limit` (N·m·s) below `best` on the slots of
+/// `screen`: its record and
+/// the adopted release (the index in `subset`, its solve), if any.
+/// `subset` holds the steered starts, `index` their indices in the start
+/// list, `mirror_of` their mirror images.
+fn round(
+    p: &Problem,
+    mesh: &Mesh,
+    (subset, index, mirror_of): (&[Start], &[usize], &[Option<usize>]),
+    settings: &Settings,
+    screen: &Arc<Screen>,
+    (best, limit): (&Solve, f64),
+) -> Result<(SteerRound, Option<(usize, Solve)>), SolverError> {
+    let mut steered = p.clone();
+    steered.constraints.momentum_max_nms = Some(limit);
+    let solves = starts::solve_all_on(
+        screen,
+        &steered,
+        mesh,
+        subset,
+        mirror_of,
+        &steered_settings(settings),
+    )?;
+    let order = release_order(&solves, best.plan.objective_si());
+    let mut time_s: f64 = solves.iter().map(|r| r.time_s).sum();
+    let mut records = starts::records(
+        subset,
+        &solves,
+        mirror_of,
+        order.first().copied().unwrap_or(0),
+    );
+    for r in &mut records {
+        // Mirrors by their index in `solver.starts`.
+        r.mirror_of = r.mirror_of.map(|m| index[m]);
+    }
+    // The release is warm: no coarse presolve.
+    let mut free = p.clone();
+    free.solver.presolve = Some(false);
+    let start_settings = Settings {
+        stall_window: Some(starts::START_STALL_WINDOW),
+        ..settings.clone()
+    };
+    let mut releases = Vec::new();
+    let mut adopted = None;
+    for &j in &order {
+        let Some(guess) = solves[j].plan.solution.as_guess() else {
+            continue;
+        };
+        let mut r = run_from(
+            &free,
+            Some(mesh.clone()),
+            subset[j].sense,
+            guess,
+            &start_settings,
+        )?;
+        r.problem = p.clone();
+        time_s += r.time_s;
+        let (objective, best_objective) = (r.plan.objective_si(), best.plan.objective_si());
+        let lower = best_objective - SAME_OPTIMUM * best_objective.abs().max(f64::MIN_POSITIVE);
+        releases.push(Released {
+            start: index[j],
+            steered_status: solves[j].status,
+            status: r.status,
+            objective,
+            best_objective,
+            peak_nodes_nms: r.plan.peak_nodes_nms(),
+            iterations: r.plan.solution.iterations,
+        });
+        if r.status.sqp_converged() && objective < lower {
+            adopted = Some((j, r));
+            break;
+        }
+    }
+    let last = releases.last().map(|rel| rel.start);
+    for (i, r) in records.iter_mut().enumerate() {
+        r.chosen = Some(index[i]) == last;
+    }
+    let round = SteerRound {
+        limit_nms: limit,
+        starts: records,
+        releases,
+        adopted: adopted.is_some(),
+        time_s,
+    };
+    Ok((round, adopted))
 }
 
 /// The wall time of `rounds` (s), summed over their solves (`+ 0.0`: an

@@ -145,9 +145,15 @@ impl PartialEq for Checkpoint {
     }
 }
 
-/// A shared stop flag ([`Settings::interrupt`]).
+/// A shared stop flag ([`Settings::interrupt`]), raised by its own
+/// [`Interrupt::raise`] or by that of any flag it was made a
+/// [`Interrupt::child`] of.
 #[derive(Debug, Clone, Default)]
-pub struct Interrupt(Arc<AtomicBool>);
+pub struct Interrupt {
+    own: Arc<AtomicBool>,
+    /// The flags of the parents, nearest first.
+    parents: Vec<Arc<AtomicBool>>,
+}
 
 impl Interrupt {
     /// A flag that is not set.
@@ -155,21 +161,34 @@ impl Interrupt {
         Self::default()
     }
 
-    /// Set the flag: every solve that holds it stops at its next check.
-    pub fn raise(&self) {
-        self.0.store(true, Ordering::SeqCst);
+    /// A flag raised with this one, or on its own (its raise leaves this one
+    /// down): for work that a caller may stop while the whole solve goes on,
+    /// and that a stop of the whole solve stops too.
+    pub fn child(&self) -> Self {
+        let mut parents = vec![Arc::clone(&self.own)];
+        parents.extend(self.parents.iter().cloned());
+        Self {
+            own: Arc::new(AtomicBool::new(false)),
+            parents,
+        }
     }
 
-    /// Whether the flag is set.
+    /// Set the flag: every solve that holds it (or a child of it) stops at
+    /// its next check.
+    pub fn raise(&self) {
+        self.own.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether the flag or a parent's is set.
     pub fn is_raised(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
+        self.own.load(Ordering::SeqCst) || self.parents.iter().any(|p| p.load(Ordering::SeqCst))
     }
 }
 
 impl PartialEq for Interrupt {
     /// Two handles are equal when they share the flag.
     fn eq(&self, other: &Self) -> bool {
-        Arc::ptr_eq(&self.0, &other.0)
+        Arc::ptr_eq(&self.own, &other.own)
     }
 }
 
@@ -400,5 +419,20 @@ mod tests {
         assert!(!b.is_raised());
         a.raise();
         assert!(b.is_raised());
+    }
+
+    #[test]
+    fn a_child_is_raised_with_its_parent_but_not_the_other_way() {
+        let parent = Interrupt::new();
+        let child = parent.child();
+        let grandchild = child.child();
+        assert_ne!(parent, child);
+        child.raise();
+        assert!(child.is_raised() && grandchild.is_raised());
+        assert!(!parent.is_raised());
+        let other = parent.child().child();
+        assert!(!other.is_raised());
+        parent.raise();
+        assert!(other.is_raised());
     }
 }
