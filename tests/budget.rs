@@ -153,6 +153,30 @@ fn a_time_budget_ends_the_solve() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The summary's first line names the solve's status, not the last SQP's:
+/// a budget can end the solve between meshes, after one that converged.
+#[test]
+fn a_time_budget_is_named_in_the_summary() {
+    let dir = tmp("budget-text");
+    let out_dir = dir.join("out");
+    let out = zpm(&[
+        "solve",
+        "problems/iss/iss_psopt_case2_free.json",
+        "--time-limit",
+        "1",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let first = text.lines().next().unwrap_or_default();
+    assert!(
+        first.starts_with("iss_psopt_case2_free: did NOT converge (time-limit"),
+        "{first}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// SIGINT while solving: exit 130, and every output file there is whole
 /// (parses), none half-written.
 #[test]

@@ -104,7 +104,16 @@ fn headline(r: &Solve) -> String {
              violation below {:.2e} (the problem is likely infeasible)",
             s.residuals.feasibility
         ),
-        _ => format!("did NOT converge ({})", s.status.as_str()),
+        _ => {
+            // The solve's status first: a budget can end the refinement
+            // between meshes, after a mesh whose SQP converged.
+            let (solve, sqp) = (r.status.as_str(), s.status.as_str());
+            if solve == sqp {
+                format!("did NOT converge ({solve})")
+            } else {
+                format!("did NOT converge ({solve}; the SQP of the last mesh solved: {sqp})")
+            }
+        }
     }
 }
 
