@@ -133,7 +133,12 @@ fn run_knowing(
         };
         refined(&p, solve, chosen_starts[i], &settings)
     };
-    let (best, chosen, steering, ahead) = steer::descend(
+    let steer::Descent {
+        chosen: best,
+        best: chosen,
+        rounds: steering,
+        ahead,
+    } = steer::descend(
         &p,
         &first,
         chosen_starts,

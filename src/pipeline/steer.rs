@@ -92,7 +92,8 @@ pub struct SteerRound {
     pub releases: Vec<Released>,
     /// Whether a released path replaced the best one.
     pub adopted: bool,
-    /// Wall time of the round's solves (s), summed over the starts.
+    /// Wall time of the round's solves (s), summed over the starts, with a
+    /// refinement beside it that its adoption stopped ([`descend`]).
     pub time_s: f64,
 }
 
@@ -192,32 +193,70 @@ pub fn release_order(solves: &[Solve], best_objective: f64) -> Vec<usize> {
 /// that is best when the round starts (its index in the start list, its
 /// solve), stopped by the flag when the round replaces that path: the
 /// refinement, which the answer needs unless the round finds a lower basin.
-pub type Ahead<'a, R> = &'a (dyn Fn(usize, Solve, Interrupt) -> R + Sync);
+/// Its `time_s` counts the path's own solve, as a refinement's does.
+pub type Ahead<'a> = &'a (dyn Fn(usize, Solve, Interrupt) -> Result<Solve, SolverError> + Sync);
+
+/// Raises its flag when dropped unless kept: work beside a round stops
+/// whenever the round does not end with nothing adopted, a panic included
+/// (the scope would otherwise wait for that work to end on its own).
+struct StopUnlessKept {
+    flag: Interrupt,
+    keep: bool,
+}
+
+impl Drop for StopUnlessKept {
+    fn drop(&mut self) {
+        if !self.keep {
+            self.flag.raise();
+        }
+    }
+}
+
+/// Where the steering ended ([`descend`]).
+pub struct Descent {
+    /// The index in the start list of the start whose path is best.
+    pub chosen: usize,
+    /// That path.
+    pub best: Solve,
+    /// The rounds, in order.
+    pub rounds: Vec<SteerRound>,
+    /// The work beside the round that ended the steering by adopting
+    /// nothing, for `best`; `None` where it did not run or the steering
+    /// ended otherwise.
+    pub ahead: Option<Result<Solve, SolverError>>,
+}
 
 /// Steer from `best`, the solve of `list[chosen]` on `mesh` (the best of
-/// the multi-start): the index in `list` of the start whose path is now
-/// best, that path, the rounds, and `ahead`'s result for that path if it
-/// ran beside the last round. Each round solves the [`steered`] starts of
-/// `list`. With `ahead` and two threads or more, each round runs it for the
-/// round's best path on one of the slots: the last round adopts nothing
-/// (or the steering would go on), so the work it needs after the steering
-/// is done by then. The steering's own results do not depend on it.
+/// the multi-start): where it ended ([`Descent`]), with `ahead`'s result for
+/// the best path if it ran beside the round that ended the steering by
+/// adopting nothing. Each
+/// round solves the [`steered`] starts of `list`. With `ahead` and two
+/// threads or more, each round runs it for the round's best path on one of
+/// the slots; where the steering ends otherwise (a last round that adopts,
+/// a spent budget), `None`, and the caller does that work after it. The
+/// steering's own results do not depend on it; a time budget or an
+/// interrupt that binds may cut the two ways at different points.
 ///
 /// # Errors
 /// The first [`SolverError`] of any solve.
-pub fn descend<R: Send>(
+pub fn descend(
     p: &Problem,
     mesh: &Mesh,
     list: &[Start],
     settings: &Settings,
     threads: usize,
     (mut chosen, mut best): (usize, Solve),
-    ahead: Option<Ahead<'_, R>>,
-) -> Result<(usize, Solve, Vec<SteerRound>, Option<R>), SolverError> {
+    ahead: Option<Ahead<'_>>,
+) -> Result<Descent, SolverError> {
     let mut rounds = Vec::new();
     let index: Vec<usize> = (0..list.len()).filter(|&i| steered(list[i])).collect();
     if !applies(p) || index.is_empty() {
-        return Ok((chosen, best, rounds, None));
+        return Ok(Descent {
+            chosen,
+            best,
+            rounds,
+            ahead: None,
+        });
     }
     let subset: Vec<Start> = index.iter().map(|&i| list[i]).collect();
     let mirror_of = starts::mirrors(p, mesh, &subset);
@@ -233,7 +272,7 @@ pub fn descend<R: Send>(
         let limit = limit_nms(p, peak);
         let screen = starts::screening(&mirror_of, subset.len(), threads);
         let stop = settings.interrupt.clone().unwrap_or_default().child();
-        let (round, adopted, beside) = std::thread::scope(|scope| {
+        let (mut round, adopted, beside) = std::thread::scope(|scope| {
             let beside = ahead.map(|f| {
                 let slot = screen.reserve();
                 let (solve, stop) = (best.clone(), stop.clone());
@@ -242,31 +281,43 @@ pub fn descend<R: Send>(
                     f(chosen, solve, stop)
                 })
             });
-            let outcome = round(
-                p,
-                mesh,
-                (&subset, &index, &mirror_of),
-                settings,
-                &screen,
-                (&best, limit),
-            );
+            let mut guard = StopUnlessKept {
+                flag: stop.clone(),
+                keep: false,
+            };
+            let sets = (&subset[..], &index[..], &mirror_of[..]);
+            let outcome = round(p, mesh, sets, settings, &screen, (&best, limit));
             // Work for a path the round replaced (or never got to) is not needed.
-            if !matches!(outcome, Ok((_, None))) {
-                stop.raise();
-            }
+            guard.keep = matches!(outcome, Ok((_, None)));
+            drop(guard);
             let beside = beside.map(|h| {
                 h.join()
                     .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
             });
             outcome.map(|(round, adopted)| (round, adopted, beside))
         })?;
-        rounds.push(round);
         let Some((j, r)) = adopted else {
-            return Ok((chosen, best, rounds, beside));
+            rounds.push(round);
+            return Ok(Descent {
+                chosen,
+                best,
+                rounds,
+                ahead: beside,
+            });
         };
+        // The stopped work's time beyond the path's own solve is the round's.
+        if let Some(Ok(stopped)) = &beside {
+            round.time_s += (stopped.time_s - best.time_s).max(0.0);
+        }
+        rounds.push(round);
         (chosen, best) = (index[j], r);
     }
-    Ok((chosen, best, rounds, None))
+    Ok(Descent {
+        chosen,
+        best,
+        rounds,
+        ahead: None,
+    })
 }
 
 /// One steering round within `limit` (N·m·s) below `best` on the slots of
