@@ -6,13 +6,14 @@
 //! 83 % above the lower one) spends most of its iterations converging an
 //! optimum that cannot be kept.
 //!
-//! A start at its checkpoint waits until every start has reported (or
-//! ended), so the decision depends on the starts' values, never on the
-//! threads' timing: the outcome is deterministic. A waiting start gives
-//! up its thread's slot (and its SQP clock stops), and slots go to the
-//! lowest-numbered start waiting for one; a start not yet at its
-//! checkpoint is running or next in line for a slot, so every start is
-//! eventually decided.
+//! The decision waits until every start has reported (or ended), so it
+//! depends on the starts' values, never on the threads' timing: the
+//! outcome is deterministic. Meanwhile a start at its checkpoint goes on
+//! past it while no start waits for a slot (told to stop, it goes back to
+//! its checkpoint); once one does, it gives up its thread's slot (and its
+//! SQP clock stops), and slots go to the lowest-numbered start waiting for
+//! one; a start not yet at its checkpoint is running or next in line for
+//! a slot, so every start is eventually decided.
 
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
@@ -141,32 +142,53 @@ impl Screen {
                 .wait(st)
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
         }
-        let lowest = st
-            .reports
-            .iter()
-            .filter_map(|r| match *r {
-                Report::Objective(f) => Some(f),
-                _ => None,
-            })
-            .fold(f64::INFINITY, f64::min);
-        within_margin(objective, lowest)
+        within_margin(objective, lowest(&st.reports))
     }
 
-    /// The checkpoint of start `i`: report, give the slot back while the
-    /// other starts get to their reports, take one again, go on or stop.
+    /// The decision for start `i`, which reported `objective`: made once
+    /// every start has reported. Before that, `None` while the start may go
+    /// on past its checkpoint (not `wait`, and no start waits for a slot);
+    /// otherwise it gives its slot back, waits for the decision and takes a
+    /// slot again. Why go on: a start that would wait leaves its core idle
+    /// while the last starts get to their reports; going on uses it, and a
+    /// start told to stop returns to its checkpoint, so the outcome is the
+    /// same.
+    fn decide(&self, i: usize, objective: f64, wait: bool) -> Option<bool> {
+        self.report(i, Some(objective));
+        {
+            let st = self.lock();
+            if !st.reports.contains(&Report::Pending) {
+                return Some(within_margin(objective, lowest(&st.reports)));
+            }
+            if !wait && st.queued.is_empty() {
+                return None;
+            }
+        }
+        self.release();
+        let go = self.goes_on(objective);
+        self.acquire(i);
+        Some(go)
+    }
+
+    /// The checkpoint of start `i` ([`Screen::decide`]).
     pub fn checkpoint(self: &Arc<Self>, i: usize) -> Checkpoint {
         let screen = Arc::clone(self);
         Checkpoint {
             tolerance: SCREEN_TOLERANCE,
-            go_on: Arc::new(move |objective| {
-                screen.report(i, Some(objective));
-                screen.release();
-                let go = screen.goes_on(objective);
-                screen.acquire(i);
-                go
-            }),
+            decide: Arc::new(move |objective, wait| screen.decide(i, objective, wait)),
         }
     }
+}
+
+/// The lowest objective reported (infinite when none is).
+fn lowest(reports: &[Report]) -> f64 {
+    reports
+        .iter()
+        .filter_map(|r| match *r {
+            Report::Objective(f) => Some(f),
+            _ => None,
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Whether `objective` is within [`SCREEN_MARGIN`] of `lowest` (always
@@ -243,6 +265,42 @@ mod tests {
     }
 
     #[test]
+    fn a_start_goes_on_past_its_checkpoint_while_no_start_waits_for_a_slot() {
+        let screen = Screen::new(2, 2);
+        let _h0 = Hold::take(&screen, 0);
+        let _h1 = Hold::take(&screen, 1);
+        // Start 1 runs and has not reported; no start waits for a slot.
+        assert_eq!(screen.decide(0, 1.0, false), None);
+        // Its report makes the decision, for both.
+        let outside = 1.0 + 1.5 * SCREEN_MARGIN;
+        assert_eq!(screen.decide(1, outside, false), Some(false));
+        assert_eq!(screen.decide(0, 1.0, false), Some(true));
+    }
+
+    #[test]
+    fn a_start_waits_at_its_checkpoint_when_another_needs_its_slot() {
+        let screen = Screen::new(3, 2);
+        let h0 = Hold::take(&screen, 0);
+        let h1 = Hold::take(&screen, 1);
+        screen.report(1, Some(1.0));
+        std::thread::scope(|s| {
+            let queued = s.spawn(|| {
+                let _hold = Hold::take(&screen, 2);
+                screen.decide(2, 3.0, true)
+            });
+            while screen.lock().queued.is_empty() {
+                std::thread::yield_now();
+            }
+            // Start 2 waits for a slot: start 0 gives its own and waits for
+            // the decision, which start 2's report completes.
+            assert_eq!(screen.decide(0, 1.1, false), Some(true));
+            drop(h1);
+            assert_eq!(queued.join().expect("no panic"), Some(false));
+        });
+        drop(h0);
+    }
+
+    #[test]
     fn threads_decide_the_same_whatever_their_order() {
         // Four starts on two slots, each reporting from its own thread,
         // spawned last first: start 0 is far above start 3 and stops, as
@@ -256,7 +314,7 @@ mod tests {
                     let screen = Arc::clone(&screen);
                     scope.spawn(move || {
                         let _hold = Hold::take(&screen, i);
-                        (screen.checkpoint(i).go_on)(objectives[i])
+                        (screen.checkpoint(i).decide)(objectives[i], true).expect("waited for")
                     })
                 })
                 .collect();

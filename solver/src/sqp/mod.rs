@@ -74,11 +74,14 @@ pub fn solve<P: Nlp>(
     let (mut status, mut iterations) = sqp.run(1);
     if sqp.handover == Handover::Due {
         sqp.handover = Handover::Tried;
+        if let Some(at) = sqp.checkpoint_decision(false) {
+            return sqp.finish(Status::Screened, at);
+        }
         let limit = settings
             .interior_finish
             .map(|l| l.min(HANDOVER_INTERIOR_ITERATIONS));
         if let Some(Ok(more)) = sqp.adopt_interior_finish(limit, FinishFrom::Near) {
-            return sqp.finish(Status::Converged, iterations + more);
+            return sqp.end(Status::Converged, iterations + more);
         }
         // The finish did not converge: the SQP goes on from its point.
         (status, iterations) = sqp.run(iterations + 1);
@@ -88,14 +91,19 @@ pub fn solve<P: Nlp>(
         status,
         Status::Stalled | Status::IterationLimit | Status::LineSearchFailed
     ) {
+        if let Some(at) = sqp.checkpoint_decision(false) {
+            return sqp.finish(Status::Screened, at);
+        }
         match sqp.adopt_interior_finish(settings.interior_finish, FinishFrom::Stall) {
-            Some(Ok(more)) => return sqp.finish(Status::Converged, iterations + more),
+            Some(Ok(more)) => return sqp.end(Status::Converged, iterations + more),
             Some(Err(best)) => unfinished_best = best,
             None => {}
         }
     }
-    let mut result = sqp.finish(status, iterations)?;
-    result.unfinished_best = unfinished_best;
+    let mut result = sqp.end(status, iterations)?;
+    if result.status != Status::Screened {
+        result.unfinished_best = unfinished_best;
+    }
     Ok(result)
 }
 
@@ -188,8 +196,32 @@ pub(crate) struct Sqp<'a, P: Nlp> {
     pub(crate) run: Run,
     /// The hand-over to the interior-point finish.
     pub(crate) handover: Handover,
-    /// Whether the caller's checkpoint has been asked.
-    pub(crate) checkpoint_asked: bool,
+    /// Where the run stands with the caller's checkpoint.
+    pub(crate) checkpoint: CheckpointState,
+}
+
+/// A run and the caller's checkpoint ([`Settings::checkpoint`]).
+pub(crate) enum CheckpointState {
+    /// Not reached.
+    Ahead,
+    /// Reported; the run goes on while the decision is not made, able to
+    /// return to the point it reported at.
+    Pending(Box<Reported>),
+    /// Decided to go on, or nothing to decide.
+    Done,
+}
+
+/// The run at its checkpoint, to end there if the caller says stop.
+pub(crate) struct Reported {
+    /// The objective reported (the problem's units).
+    objective: f64,
+    /// Iterations done.
+    iterations: usize,
+    y: Vec<f64>,
+    ev: Evaluation,
+    lambda: Vec<f64>,
+    residuals: log::Residuals,
+    log_len: usize,
 }
 
 impl<P: Nlp> Sqp<'_, P> {
@@ -202,8 +234,8 @@ impl<P: Nlp> Sqp<'_, P> {
         for iter in first..=self.settings.max_iterations {
             // The checkpoint first: the budget may have run out while the
             // caller held the run there.
-            if self.checkpoint_says_stop() {
-                return (Status::Screened, iter - 1);
+            if let Some(at) = self.checkpoint_stop(iter - 1) {
+                return (Status::Screened, at);
             }
             if let Some(status) = self.stop_requested() {
                 return (status, iter - 1);
@@ -300,27 +332,69 @@ impl<P: Nlp> Sqp<'_, P> {
         }
     }
 
-    /// The caller's checkpoint, asked once: when the last iteration's KKT
-    /// residual is at or below its tolerance, with the objective at the
-    /// point that iteration's step reached. Whether it stops the run.
-    fn checkpoint_says_stop(&mut self) -> bool {
-        let Some(c) = self.settings.checkpoint.as_ref() else {
-            return false;
-        };
-        let reached = self
-            .run
-            .log
-            .last()
-            .is_some_and(|e| e.kkt.is_finite() && e.kkt <= c.tolerance);
-        if self.checkpoint_asked || !reached {
-            return false;
+    /// The caller's checkpoint ([`Settings::checkpoint`]), before an
+    /// iteration after `iterations`: reported once, when the last
+    /// iteration's KKT residual is at or below its tolerance, with the
+    /// objective at the point that iteration's step reached, then asked
+    /// until it decides. `Some(at)`: the run stops as screened, back at its
+    /// checkpoint after `at` iterations.
+    fn checkpoint_stop(&mut self, iterations: usize) -> Option<usize> {
+        if matches!(self.checkpoint, CheckpointState::Ahead) {
+            let c = self.settings.checkpoint.as_ref()?;
+            let reached = self
+                .run
+                .log
+                .last()
+                .is_some_and(|e| e.kkt.is_finite() && e.kkt <= c.tolerance);
+            if !reached {
+                return None;
+            }
+            self.checkpoint = CheckpointState::Pending(Box::new(Reported {
+                objective: self.ev.objective / self.nlp.objective_scale(),
+                iterations,
+                y: self.y.clone(),
+                ev: self.ev.clone(),
+                lambda: self.lambda.clone(),
+                residuals: self.run.residuals,
+                log_len: self.run.log.len(),
+            }));
         }
-        self.checkpoint_asked = true;
+        self.checkpoint_decision(false)
+    }
+
+    /// Ask a pending checkpoint's decision (waiting for it with `wait`): on
+    /// "stop", the run is put back at its checkpoint and `Some` of the
+    /// iterations it had done there.
+    pub(crate) fn checkpoint_decision(&mut self, wait: bool) -> Option<usize> {
+        let CheckpointState::Pending(r) = &self.checkpoint else {
+            return None;
+        };
+        let c = self.settings.checkpoint.as_ref()?;
         let held = Instant::now();
-        let go_on = (c.go_on)(self.ev.objective / self.nlp.objective_scale());
+        let decision = (c.decide)(r.objective, wait);
         // The time the caller held the run is not the run's.
         self.run.start += held.elapsed();
-        !go_on
+        match decision {
+            None => None,
+            Some(true) => {
+                self.checkpoint = CheckpointState::Done;
+                None
+            }
+            Some(false) => {
+                let CheckpointState::Pending(r) =
+                    std::mem::replace(&mut self.checkpoint, CheckpointState::Done)
+                else {
+                    return None;
+                };
+                let r = *r;
+                self.y = r.y;
+                self.ev = r.ev;
+                self.lambda = r.lambda;
+                self.run.residuals = r.residuals;
+                self.run.log.truncate(r.log_len);
+                Some(r.iterations)
+            }
+        }
     }
 
     /// Log a conic iteration's entry for `step` with step length `alpha`.
@@ -430,6 +504,15 @@ impl<P: Nlp> Sqp<'_, P> {
                     });
                 Some(Err(best))
             }
+        }
+    }
+
+    /// [`Sqp::finish`], or screened at the checkpoint if a pending decision
+    /// (waited for) says stop.
+    fn end(mut self, status: Status, iterations: usize) -> Result<SqpResult, SolverError> {
+        match self.checkpoint_decision(true) {
+            Some(at) => self.finish(Status::Screened, at),
+            None => self.finish(status, iterations),
         }
     }
 

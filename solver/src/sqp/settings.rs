@@ -123,11 +123,16 @@ pub struct Checkpoint {
     /// The scaled KKT residual (as the termination test measures it) at or
     /// below which the run asks, once.
     pub tolerance: f64,
-    /// Called with the objective at that point (in the units of the
-    /// problem's own objective: the NLP's objective scale undone); `false`
-    /// stops the run. The time it takes is not the run's: neither in its
-    /// timing nor against its `time_limit_s` (the `deadline` still holds).
-    pub go_on: Arc<dyn Fn(f64) -> bool + Send + Sync>,
+    /// The caller's decision, `decide(objective, wait)`, with the objective
+    /// at that point (in the units of the problem's own objective: the
+    /// NLP's objective scale undone): `Some(go_on)`, `Some(false)` stopping
+    /// the run; or, only when `wait` is false, `None` while the decision is
+    /// not made and the run may go on meanwhile. The run then asks again
+    /// before each iteration and with `wait` before it ends, and a run told
+    /// to stop ends at the checkpoint's point, as if it had stopped there.
+    /// The time a call takes is not the run's: neither in its timing nor
+    /// against its `time_limit_s` (the `deadline` still holds).
+    pub decide: Arc<dyn Fn(f64, bool) -> Option<bool> + Send + Sync>,
 }
 
 impl std::fmt::Debug for Checkpoint {
@@ -141,7 +146,7 @@ impl std::fmt::Debug for Checkpoint {
 impl PartialEq for Checkpoint {
     /// Two checkpoints are equal when they share the decision.
     fn eq(&self, other: &Self) -> bool {
-        self.tolerance == other.tolerance && Arc::ptr_eq(&self.go_on, &other.go_on)
+        self.tolerance == other.tolerance && Arc::ptr_eq(&self.decide, &other.decide)
     }
 }
 

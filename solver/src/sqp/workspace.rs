@@ -14,7 +14,7 @@ use crate::sqp::merit::Merit;
 use crate::sqp::restoration::Elastic;
 use crate::sqp::screening::Screening;
 use crate::sqp::settings::QP_TOL_FACTOR;
-use crate::sqp::{HessianModel, SecondOrderCorrection, Settings, Sqp, State};
+use crate::sqp::{CheckpointState, HessianModel, SecondOrderCorrection, Settings, Sqp, State};
 
 /// The structures one solve builds once and reuses.
 pub(crate) struct Workspace {
@@ -185,7 +185,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             } else {
                 Handover::Tried
             },
-            checkpoint_asked: false,
+            checkpoint: CheckpointState::Ahead,
         }
     }
 }
