@@ -177,3 +177,45 @@ fn with_exact_curvature_the_optimum_is_the_cycloid() {
         );
     }
 }
+
+/// A run told to stop at its screening checkpoint ends there whether the
+/// decision comes at once or after the run went on past it (the caller
+/// answering "not yet" a few times, then "stop" when waited for): the same
+/// status, iterations, point, multipliers, objective, residuals, log and
+/// subproblem iterations.
+#[test]
+fn a_run_that_went_on_past_its_checkpoint_returns_to_it_when_stopped() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use zpm_solver::Checkpoint;
+    let (ocp, guess) = (problem(), guess());
+    let mesh = Mesh::uniform(4, 8);
+    let with = |decide: Arc<dyn Fn(f64, bool) -> Option<bool> + Send + Sync>| {
+        let settings = Settings {
+            checkpoint: Some(Checkpoint {
+                tolerance: 1e-2,
+                decide,
+            }),
+            ..Settings::default()
+        };
+        solve(&ocp, &mesh, &guess, &settings).unwrap()
+    };
+    let at_once = with(Arc::new(|_, _| Some(false)));
+    let asked = Arc::new(AtomicUsize::new(0));
+    let count = Arc::clone(&asked);
+    let later = with(Arc::new(move |_, wait| {
+        let k = count.fetch_add(1, Ordering::SeqCst);
+        (wait || k >= 3).then_some(false)
+    }));
+    assert_eq!(at_once.status, Status::Screened);
+    assert!(asked.load(Ordering::SeqCst) >= 2, "the run went on");
+    assert_eq!(later.status, at_once.status);
+    assert_eq!(later.iterations, at_once.iterations);
+    assert_eq!(later.objective.to_bits(), at_once.objective.to_bits());
+    assert_eq!(later.states, at_once.states);
+    assert_eq!(later.controls, at_once.controls);
+    assert_eq!(later.costates, at_once.costates);
+    assert_eq!(later.residuals, at_once.residuals);
+    assert_eq!(later.log.len(), at_once.log.len());
+    assert_eq!(later.qp_iterations, at_once.qp_iterations);
+}

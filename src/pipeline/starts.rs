@@ -37,7 +37,8 @@ pub struct StartRecord {
     pub peak_dense_nms: f64,
     /// SQP iterations.
     pub iterations: usize,
-    /// SQP wall time (s), without the time it waited at the screening.
+    /// SQP wall time (s), without the time it waited at the screening (with
+    /// the iterations a screened-out start ran past its checkpoint).
     pub time_s: f64,
     /// Whether the refinement continued from it.
     pub chosen: bool,

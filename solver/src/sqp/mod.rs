@@ -74,7 +74,8 @@ pub fn solve<P: Nlp>(
     let (mut status, mut iterations) = sqp.run(1);
     if sqp.handover == Handover::Due {
         sqp.handover = Handover::Tried;
-        if let Some(at) = sqp.checkpoint_decision(false) {
+        // The finish does not ask the checkpoint: its decision first.
+        if let Some(at) = sqp.checkpoint_decision(true) {
             return sqp.finish(Status::Screened, at);
         }
         let limit = settings
@@ -91,7 +92,7 @@ pub fn solve<P: Nlp>(
         status,
         Status::Stalled | Status::IterationLimit | Status::LineSearchFailed
     ) {
-        if let Some(at) = sqp.checkpoint_decision(false) {
+        if let Some(at) = sqp.checkpoint_decision(true) {
             return sqp.finish(Status::Screened, at);
         }
         match sqp.adopt_interior_finish(settings.interior_finish, FinishFrom::Stall) {
@@ -222,6 +223,7 @@ pub(crate) struct Reported {
     lambda: Vec<f64>,
     residuals: log::Residuals,
     log_len: usize,
+    qp_iterations: u64,
 }
 
 impl<P: Nlp> Sqp<'_, P> {
@@ -357,14 +359,17 @@ impl<P: Nlp> Sqp<'_, P> {
                 lambda: self.lambda.clone(),
                 residuals: self.run.residuals,
                 log_len: self.run.log.len(),
+                qp_iterations: self.run.qp_iterations,
             }));
         }
         self.checkpoint_decision(false)
     }
 
     /// Ask a pending checkpoint's decision (waiting for it with `wait`): on
-    /// "stop", the run is put back at its checkpoint and `Some` of the
-    /// iterations it had done there.
+    /// "stop", the run is put back at its checkpoint (point, evaluation,
+    /// multipliers, residuals, log and subproblem iterations; its time keeps
+    /// the iterations past it) and `Some` of the iterations it had done
+    /// there.
     pub(crate) fn checkpoint_decision(&mut self, wait: bool) -> Option<usize> {
         let CheckpointState::Pending(r) = &self.checkpoint else {
             return None;
@@ -372,6 +377,7 @@ impl<P: Nlp> Sqp<'_, P> {
         let c = self.settings.checkpoint.as_ref()?;
         let held = Instant::now();
         let decision = (c.decide)(r.objective, wait);
+        debug_assert!(decision.is_some() || !wait, "a decision waited for");
         // The time the caller held the run is not the run's.
         self.run.start += held.elapsed();
         match decision {
@@ -392,6 +398,7 @@ impl<P: Nlp> Sqp<'_, P> {
                 self.lambda = r.lambda;
                 self.run.residuals = r.residuals;
                 self.run.log.truncate(r.log_len);
+                self.run.qp_iterations = r.qp_iterations;
                 Some(r.iterations)
             }
         }

@@ -121,7 +121,7 @@ pub struct Settings {
 #[derive(Clone)]
 pub struct Checkpoint {
     /// The scaled KKT residual (as the termination test measures it) at or
-    /// below which the run asks, once.
+    /// below which the run reports, once, and asks until decided.
     pub tolerance: f64,
     /// The caller's decision, `decide(objective, wait)`, with the objective
     /// at that point (in the units of the problem's own objective: the
