@@ -128,8 +128,10 @@ impl Screen {
             *r = objective
                 .filter(|f| f.is_finite())
                 .map_or(Report::Nothing, Report::Objective);
+            // Only a new report wakes the waiting starts: a start going on
+            // past its checkpoint repeats its report at every iteration.
+            self.changed.notify_all();
         }
-        self.changed.notify_all();
     }
 
     /// Whether a start that reported `objective` goes on: wait until every
