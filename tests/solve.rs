@@ -3,6 +3,7 @@
 
 mod common;
 use common::{root, zpm};
+use zpm::pipeline::SolveStatus;
 
 use std::path::PathBuf;
 
@@ -302,4 +303,61 @@ fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(!out_dir.exists());
+}
+
+/// Existence needs one flyable path, not a certified optimum
+/// (docs/model.md §5): a solve that did not converge but whose path is
+/// verified by propagation within the limit says a path exists; the same
+/// path against a limit below its peak, or unverified, leaves existence
+/// undecided.
+#[test]
+fn an_unconverged_path_that_flies_within_the_limit_shows_existence() {
+    // h0 = 600 N·m·s: |h| ≤ 4.35 · 600 = 2610 N·m·s, above yaw90's
+    // minimum peak (2200 N·m·s).
+    let mut spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap())
+            .unwrap();
+    spec["cmg"]["h0_Nms"] = serde_json::json!(600.0);
+    spec["solver"]["starts"] = serde_json::json!(1);
+    let p = zpm::problem::Problem::from_json_str(
+        std::path::Path::new("yaw90_h0_600.json"),
+        &spec.to_string(),
+    )
+    .unwrap();
+    let mut r = zpm::pipeline::run_on(p, None, false, 1).unwrap();
+    assert_eq!(r.status, SolveStatus::Converged);
+    assert!(r.flies_within_limit());
+    let hardware = |r: &zpm::pipeline::Solve| {
+        zpm::report::summary::text(r)
+            .lines()
+            .find(|l| l.trim_start().starts_with("hardware"))
+            .unwrap_or_default()
+            .to_string()
+    };
+    // The same path, as a stall that ended there would leave it.
+    r.status = SolveStatus::Stalled;
+    let line = hardware(&r);
+    assert!(
+        line.contains("a ZPM path exists (the path below flies within the limit"),
+        "{line}"
+    );
+    assert!(line.contains("not shown optimal"), "{line}");
+    // A limit 1 % below the path's peak: the path does not show existence.
+    let limit = r.plan.zocp.momentum_limit_nms;
+    r.plan.zocp.momentum_limit_nms = Some(0.99 * r.peak_dense_nms());
+    assert!(!r.flies_within_limit());
+    assert!(
+        hardware(&r).contains("existence undecided"),
+        "{}",
+        hardware(&r)
+    );
+    // Within the limit but not verified by propagation: undecided too.
+    r.plan.zocp.momentum_limit_nms = limit;
+    r.verification.passed = false;
+    assert!(!r.flies_within_limit());
+    assert!(
+        hardware(&r).contains("existence undecided"),
+        "{}",
+        hardware(&r)
+    );
 }

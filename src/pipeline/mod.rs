@@ -330,4 +330,21 @@ impl Solve {
             self.bounds.no_torque.h0_min_nms
         }
     }
+
+    /// Whether the path shows that the array can fly the maneuver within
+    /// its momentum limit (`k_min · cmg.h0_Nms`, `constraints.momentum_max_Nms`),
+    /// whatever the SQP's status: verified by propagation, with the dense
+    /// and the propagated peak within [`refine::PEAK_TOLERANCE`] of the
+    /// limit (as a converged answer's peak is held). Why: existence needs
+    /// one flyable path, not a certified optimum; a stall that ends on such
+    /// a path has answered the question.
+    pub fn flies_within_limit(&self) -> bool {
+        let Some(limit) = self.plan.zocp.momentum_limit_nms else {
+            return false;
+        };
+        let within = limit * (1.0 + refine::PEAK_TOLERANCE);
+        self.verification.passed
+            && self.peak_dense_nms() <= within
+            && self.verification.propagated_peak_momentum_nms <= within
+    }
 }

@@ -27,6 +27,28 @@ pub const MAX_MESH_ITERATIONS: usize = 16;
 /// optimised `p` for the peak to count as held on the continuous path.
 pub const PEAK_TOLERANCE: f64 = 1e-3;
 
+/// Largest constraint residual (the SQP's scaled measure) of a stalled
+/// mesh's point that is refined further: a point this feasible is a path
+/// of the transcription, and a stall on a coarse mesh can be the mesh's
+/// (its collocation error then dwarfs what the SQP has left).
+pub const STALL_FEASIBILITY: f64 = 1e-6;
+
+/// Whether a mesh whose SQP did not converge is refined further: it
+/// stalled, ran out of iterations or failed its line search at a feasible
+/// point ([`STALL_FEASIBILITY`]). Why: the finer mesh's solve starts from
+/// that path, and if it converges the refinement goes on as usual; if it
+/// does not, the stalled answer is at least on a mesh that meets the
+/// error tolerance, not on the coarse one (on a long torque-free family
+/// case the coarse stall reported a peak 0.03 % below the analytic lower
+/// bound, a point of the discretisation alone).
+pub fn refines_past_stall(r: &Solve) -> bool {
+    matches!(
+        r.status,
+        SolveStatus::Stalled | SolveStatus::IterationLimit | SolveStatus::LineSearchFailed
+    ) && r.plan.solution.residuals.feasibility <= STALL_FEASIBILITY
+        && r.plan.solution.as_guess().is_some()
+}
+
 /// A mesh's solve whose KKT residual has not halved in this many
 /// iterations stops as stalled and is restarted from where it stopped.
 pub const MESH_STALL_WINDOW: usize = 30;
@@ -112,6 +134,12 @@ pub fn peak_held(r: &Solve) -> bool {
     r.peak_dense_nms() <= limit && r.verification.propagated_peak_momentum_nms <= limit
 }
 
+/// Whether a time budget or an interrupt ended `r` without a flyable path.
+fn cut_short(r: &Solve) -> bool {
+    matches!(r.status, SolveStatus::TimeLimit | SolveStatus::Interrupted)
+        && !(r.verification.passed && peak_held(r))
+}
+
 /// The ph settings of a problem.
 pub fn ph_settings(p: &Problem) -> PhSettings {
     PhSettings {
@@ -154,16 +182,18 @@ pub fn refine(
         let errors = zpm_solver::estimate(&current.plan.zocp.ocp, &current.plan.solution);
         history.push(iteration(&current, &errors, ph.tolerance, warm));
         recorded = true;
-        if !current.status.sqp_converged() {
+        // A stall is refined while its mesh is too coarse, and keeps its
+        // status otherwise.
+        let stalled = !current.status.sqp_converged();
+        if stalled && !refines_past_stall(&current) {
             break;
         }
-        let held = peak_held(&current);
-        let verified = current.verification.passed;
+        let flown = current.verification.passed && peak_held(&current);
         let decision = loop {
             let mesh = &current.plan.zocp.mesh;
             match zpm_solver::next_mesh(mesh, &errors, &ph) {
                 // Mesh-converged but not flown as planned: tighten.
-                MeshDecision::Converged if !(verified && held) && ph.tolerance > MIN_TOLERANCE => {
+                MeshDecision::Converged if !stalled && !flown && ph.tolerance > MIN_TOLERANCE => {
                     ph.tolerance = (ph.tolerance * 0.1).max(MIN_TOLERANCE);
                     if let Some(last) = history.last_mut() {
                         last.tolerance = ph.tolerance;
@@ -173,8 +203,10 @@ pub fn refine(
             }
         };
         let next = match decision {
+            MeshDecision::Refine(next) => next,
+            _ if stalled => break,
             MeshDecision::Converged => {
-                status = Some(if verified && held {
+                status = Some(if flown {
                     SolveStatus::Converged
                 } else {
                     SolveStatus::NotVerified
@@ -182,14 +214,13 @@ pub fn refine(
                 break;
             }
             MeshDecision::Budget(_) => {
-                status = Some(if verified && held {
+                status = Some(if flown {
                     SolveStatus::MeshBudget
                 } else {
                     SolveStatus::NotVerified
                 });
                 break;
             }
-            MeshDecision::Refine(next) => next,
         };
         if let Some(cut) = settings.budget_spent() {
             status = Some(SolveStatus::of_sqp(cut));
@@ -199,7 +230,18 @@ pub fn refine(
         let fresh = guess.is_none();
         let guess =
             guess.unwrap_or_else(|| ocp::guess(p, &ocp::Units::of(p), start.guess, start.sense));
-        current = solve_mesh(p, next, start, guess, &mesh_settings)?;
+        let solved = solve_mesh(p, next, start, guess, &mesh_settings)?;
+        if flown && cut_short(&solved) {
+            // The budget ended this mesh before it had a flyable path: the
+            // answer is the last mesh's, which has one; the cut mesh is
+            // recorded and timed.
+            total_s += solved.time_s;
+            let errors = zpm_solver::estimate(&solved.plan.zocp.ocp, &solved.plan.solution);
+            history.push(iteration(&solved, &errors, ph.tolerance, !fresh));
+            status = Some(solved.status);
+            break;
+        }
+        current = solved;
         recorded = false;
         warm = !fresh;
     }

@@ -16,7 +16,7 @@ use zpm_solver::{Checkpoint, Mesh, Settings, SolverError};
 
 use crate::ocp::{self, GuessKind, Sense, Start};
 use crate::pipeline::screen::{Hold, Screen};
-use crate::pipeline::{Solve, SolveStatus, mirror, run_from};
+use crate::pipeline::{Solve, SolveStatus, mirror, refine, run_from};
 use crate::problem::Problem;
 
 /// What one start reached on the first mesh.
@@ -234,8 +234,10 @@ pub const SAME_OPTIMUM: f64 = 1e-6;
 pub const START_STALL_WINDOW: usize = 50;
 
 /// The index of the best start: the lowest objective among those whose SQP
-/// converged (the earliest of those within [`SAME_OPTIMUM`] of it), else
-/// the first not screened out (a screened-out start was stopped for
+/// converged (the earliest of those within [`SAME_OPTIMUM`] of it); else
+/// the lowest objective among the flyable paths (verified by propagation,
+/// the peak held: a stall can still end on a better path than another);
+/// else the first not screened out (a screened-out start was stopped for
 /// another's sake, so the other's outcome is the solve's), else the first.
 pub fn best(solves: &[Solve]) -> usize {
     let converged = || {
@@ -248,6 +250,17 @@ pub fn best(solves: &[Solve]) -> usize {
         .map(|(_, r)| r.plan.objective_si())
         .min_by(f64::total_cmp)
     else {
+        let flyable = solves.iter().enumerate().filter(|(_, r)| {
+            r.status != SolveStatus::ScreenedOut
+                && r.verification.passed
+                && refine::peak_held(r)
+                && r.plan.objective_si().is_finite()
+        });
+        if let Some((i, _)) =
+            flyable.min_by(|a, b| a.1.plan.objective_si().total_cmp(&b.1.plan.objective_si()))
+        {
+            return i;
+        }
         return solves
             .iter()
             .position(|r| r.status != SolveStatus::ScreenedOut)

@@ -111,7 +111,7 @@ fn headline(r: &Solve) -> String {
             if solve == sqp {
                 format!("did NOT converge ({solve})")
             } else {
-                format!("did NOT converge ({solve}; the SQP of the last mesh solved: {sqp})")
+                format!("did NOT converge ({solve}; the SQP of the path's mesh: {sqp})")
             }
         }
     }
@@ -130,6 +130,10 @@ fn hardware(r: &Solve) -> Option<String> {
         SolveStatus::Converged => "a ZPM path exists (the path below)",
         SolveStatus::SubproblemInfeasible => "no path found (subproblem proven infeasible)",
         SolveStatus::PeakAboveLimit => "no path: the minimum peak exceeds the limit",
+        _ if r.flies_within_limit() => {
+            "a ZPM path exists (the path below flies within the limit, verified by propagation; \
+             the solve did not converge, so it is not shown optimal)"
+        }
         _ => "no path found (the solve did not converge; existence undecided)",
     };
     Some(format!(
