@@ -256,8 +256,7 @@ fn solve_checked(v: &Value) -> Result<(SolveStatus, bool, Detail), String> {
     let hi = objectives.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let detail = Detail {
         iterations: r
-            .mesh_history
-            .last()
+            .answer_mesh()
             .map_or(r.plan.solution.iterations, |m| m.iterations),
         stationarity: r.plan.solution.residuals.stationarity,
         peak_at: d.t_s.get(top).copied().unwrap_or(0.0) / duration,
@@ -547,39 +546,51 @@ fn a_stall_on_a_coarse_mesh_is_refined_to_the_known_peak() {
     );
 }
 
-/// A time budget that ends a refined mesh's solve before it has a flyable
+/// An interrupt that ends a refined mesh's solve before it has a flyable
 /// path leaves the path of the mesh before, which flies (docs/solver.md
-/// §10), with the budget's status; the cut mesh is recorded last. The
-/// same case as above: its first mesh takes about 1.5 s here, its second
-/// about 8 s, and the budget is 5 s. On a machine so slow that the budget
-/// ends the first mesh, there is nothing to fall back on and the test says
-/// so instead of failing.
+/// §10), with the interrupt's status; the cut mesh is recorded last. The
+/// same case as above: its first mesh (solved before the refinement, so
+/// untouched by the interrupt) ends stalled at a flyable point; the second
+/// takes about 8 s and the interrupt comes 1 s into the refinement.
 #[test]
-fn a_budget_spent_during_a_mesh_keeps_the_last_flyable_path() {
+fn an_interrupt_during_a_mesh_keeps_the_last_flyable_path() {
     let (mut v, _) = case(1, 276);
-    v["solver"] = json!({ "starts": 1, "interior_finish": false, "time_limit_s": 5.0 });
+    v["solver"] = json!({ "starts": 1, "interior_finish": false });
     let p = Problem::from_json_str(Path::new("family-276.json"), &v.to_string()).unwrap();
-    let r = pipeline::run_on(p, None, false, 1).unwrap();
-    assert_eq!(r.status, SolveStatus::TimeLimit);
-    if r.mesh_history.len() < 2 {
-        println!("the budget ended the first mesh: no fallback to test on this machine");
-        return;
-    }
-    let (cut, before) = match r.mesh_history.as_slice() {
-        [.., before, cut] => (cut, before),
-        _ => unreachable!(),
+    let start = zpm::ocp::Start {
+        guess: zpm::ocp::GuessKind::SmoothEigenAxis,
+        sense: zpm::ocp::Sense::Direct,
     };
-    assert_eq!(cut.status, SolveStatus::TimeLimit);
+    let mut unrefined = p.clone();
+    unrefined.refine = false;
+    let first = pipeline::run_on(unrefined, None, false, 1).unwrap();
+    assert_eq!(first.status, SolveStatus::Stalled);
+    assert!(first.verification.passed && zpm::pipeline::refine::peak_held(&first));
+    let first_nodes: usize = first.plan.zocp.mesh.nodes.iter().sum();
+    let stop = zpm_solver::Interrupt::new();
+    let mut settings = zpm::ocp::settings(&p, false);
+    settings.interrupt = Some(stop.clone());
+    let r = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_secs(1));
+            stop.raise();
+        });
+        zpm::pipeline::refine::refine(&p, first, start, &settings).unwrap()
+    });
+    assert_eq!(r.status, SolveStatus::Interrupted);
+    let [.., cut] = r.mesh_history.as_slice() else {
+        panic!("no mesh history");
+    };
+    assert_eq!(r.mesh_history.len(), 2, "{:?}", r.mesh_history);
+    assert_eq!(cut.status, SolveStatus::Interrupted);
     assert!(r.verification.passed);
     assert!(zpm::pipeline::refine::peak_held(&r));
-    let nodes = |m: &[usize]| m.iter().sum::<usize>();
+    assert_eq!(r.plan.zocp.mesh.nodes.iter().sum::<usize>(), first_nodes);
+    assert_ne!(cut.nodes_per_segment.iter().sum::<usize>(), first_nodes);
     assert_eq!(
-        nodes(&r.plan.zocp.mesh.nodes),
-        nodes(&before.nodes_per_segment)
-    );
-    assert_ne!(
-        nodes(&cut.nodes_per_segment),
-        nodes(&before.nodes_per_segment)
+        r.answer_mesh()
+            .map(|m| m.nodes_per_segment.iter().sum::<usize>()),
+        Some(first_nodes)
     );
 }
 

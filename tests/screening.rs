@@ -62,9 +62,10 @@ fn screening_does_not_depend_on_the_threads() {
     assert_eq!(key(&one), key(&two));
 }
 
-/// With no converged start the solve takes the first start not screened
-/// out (the one whose outcome stopped the others), so `screened-out` is
-/// never a whole solve's status; a converged start wins over any.
+/// With no converged and no flyable start the solve takes the first start
+/// not screened out (the one whose outcome stopped the others), so
+/// `screened-out` is never a whole solve's status; a converged start wins
+/// over any.
 #[test]
 fn a_screened_out_start_is_never_the_solve() {
     let p = first_mesh("yaw90");
@@ -88,4 +89,36 @@ fn a_screened_out_start_is_never_the_solve() {
         with(SolveStatus::Converged),
     ];
     assert_eq!(starts::best(&converged), 2);
+}
+
+/// With no converged start, the lowest objective among the flyable ones
+/// (verified by propagation, the peak held) is refined, whatever its
+/// place; a lower objective whose path does not fly loses to it; with no
+/// flyable start, the first not screened out (docs/solver.md §11).
+#[test]
+fn with_no_converged_start_the_lowest_flyable_one_is_refined() {
+    let p = first_mesh("yaw90");
+    let settings = ocp::settings(&p, false);
+    let g = ocp::guess(&p, &Units::of(&p), GuessKind::LinearMrp, Sense::Direct);
+    let s = pipeline::run_from(&p, None, Sense::Direct, g, &settings).unwrap();
+    assert!(s.verification.passed && pipeline::refine::peak_held(&s));
+    // A stalled start with its objective scaled by `f`, flyable or not.
+    let stalled = |f: f64, flies: bool| {
+        let mut r = pipeline::Solve {
+            status: SolveStatus::Stalled,
+            ..s.clone()
+        };
+        r.plan.solution.objective *= f;
+        r.verification.passed = flies;
+        r
+    };
+    let mixed = [
+        stalled(1.0, true),
+        stalled(0.90, false),
+        stalled(0.95, true),
+        stalled(0.95, true),
+    ];
+    assert_eq!(starts::best(&mixed), 2);
+    let none_flies = [stalled(1.0, false), stalled(0.9, false)];
+    assert_eq!(starts::best(&none_flies), 0);
 }

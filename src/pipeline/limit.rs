@@ -134,7 +134,13 @@ pub fn settle(
         outcome: LimitOutcome::Undecided,
         time_s: spent_s,
     };
-    let decided = decide(p_star, limit, p.objective == ObjectiveKind::PeakMomentum);
+    let decided = match decide(p_star, limit, p.objective == ObjectiveKind::PeakMomentum) {
+        // A limited path that flies within the limit shows existence; a
+        // minimum peak above it (a local optimum, or within the 0.1 % a
+        // peak is held to) does not overrule that path.
+        LimitOutcome::Above if r.flies_within_limit() => LimitOutcome::Undecided,
+        d => d,
+    };
     let (mut out, status) = match decided {
         LimitOutcome::Above => (m, SolveStatus::PeakAboveLimit),
         LimitOutcome::Inactive => (m, SolveStatus::Converged),

@@ -47,8 +47,9 @@ pub struct Solve {
     pub time_s: f64,
     /// The starts tried on the first mesh (empty for a single solve).
     pub starts: Vec<starts::StartRecord>,
-    /// The meshes of the refinement, the last one this solve's (empty for a
-    /// single solve).
+    /// The meshes of the refinement, in order (empty for a single solve):
+    /// the last one this solve's, unless it ended without a flyable path
+    /// after one that had it ([`Solve::answer_mesh`]).
     pub mesh_history: Vec<refine::MeshIteration>,
     /// The steering rounds after the multi-start ([`steer`]; empty when
     /// not steered).
@@ -329,6 +330,18 @@ impl Solve {
         } else {
             self.bounds.no_torque.h0_min_nms
         }
+    }
+
+    /// The record of the mesh this solve's path is on: the latest of the
+    /// history with the path's mesh (`None` without a history). Why not
+    /// the last: a refinement that ends on a mesh without a flyable path
+    /// keeps the path of the last mesh that had one (docs/solver.md §10).
+    pub fn answer_mesh(&self) -> Option<&refine::MeshIteration> {
+        let mesh = &self.plan.zocp.mesh;
+        self.mesh_history
+            .iter()
+            .rev()
+            .find(|m| m.nodes_per_segment == mesh.nodes && m.breaks == mesh.breaks)
     }
 
     /// Whether the path shows that the array can fly the maneuver within

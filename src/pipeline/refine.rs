@@ -134,10 +134,12 @@ pub fn peak_held(r: &Solve) -> bool {
     r.peak_dense_nms() <= limit && r.verification.propagated_peak_momentum_nms <= limit
 }
 
-/// Whether a time budget or an interrupt ended `r` without a flyable path.
-fn cut_short(r: &Solve) -> bool {
-    matches!(r.status, SolveStatus::TimeLimit | SolveStatus::Interrupted)
-        && !(r.verification.passed && peak_held(r))
+/// Whether `r` ends the refinement without a flyable path: its SQP did not
+/// converge (a budget cut, a stall, a failed solve) and its path is not
+/// verified with the peak held.
+fn ends_unflown(r: &Solve) -> bool {
+    let flies = r.verification.passed && peak_held(r);
+    !(r.status.sqp_converged() || flies)
 }
 
 /// The ph settings of a problem.
@@ -177,6 +179,8 @@ pub fn refine(
     let mut total_s = 0.0;
     let mut status = None;
     let mut recorded = false;
+    // The latest mesh before the current one whose path flies.
+    let mut last_flown: Option<Solve> = None;
     for _ in 0..MAX_MESH_ITERATIONS {
         total_s += current.time_s;
         let errors = zpm_solver::estimate(&current.plan.zocp.ocp, &current.plan.solution);
@@ -231,17 +235,10 @@ pub fn refine(
         let guess =
             guess.unwrap_or_else(|| ocp::guess(p, &ocp::Units::of(p), start.guess, start.sense));
         let solved = solve_mesh(p, next, start, guess, &mesh_settings)?;
-        if flown && cut_short(&solved) {
-            // The budget ended this mesh before it had a flyable path: the
-            // answer is the last mesh's, which has one; the cut mesh is
-            // recorded and timed.
-            total_s += solved.time_s;
-            let errors = zpm_solver::estimate(&solved.plan.zocp.ocp, &solved.plan.solution);
-            history.push(iteration(&solved, &errors, ph.tolerance, !fresh));
-            status = Some(solved.status);
-            break;
+        let previous = std::mem::replace(&mut current, solved);
+        if flown {
+            last_flown = Some(previous);
         }
-        current = solved;
         recorded = false;
         warm = !fresh;
     }
@@ -259,6 +256,13 @@ pub fn refine(
         } else {
             SolveStatus::NotVerified
         });
+    }
+    if let Some(flyable) = last_flown.filter(|_| ends_unflown(&current)) {
+        // The refinement ended on a mesh without a flyable path (a budget
+        // cut, a failed solve): the answer is the last mesh's that had one,
+        // with the status of the end; every mesh stays in the history.
+        status = Some(status.unwrap_or(current.status));
+        current = flyable;
     }
     if let Some(s) = status {
         current.status = s;

@@ -91,7 +91,7 @@ fn headline(r: &Solve) -> String {
             r.problem.max_nodes,
             crate::pipeline::refine::MAX_MESH_ITERATIONS,
             last_mesh_error(r),
-            r.mesh_history.last().map_or(f64::NAN, |m| m.tolerance)
+            r.answer_mesh().map_or(f64::NAN, |m| m.tolerance)
         ),
         SolveStatus::PeakAboveLimit => format!(
             "no path within the momentum limit {:.3} N·m·s: the minimum-peak optimum without it \
@@ -117,9 +117,9 @@ fn headline(r: &Solve) -> String {
     }
 }
 
-/// The largest segment error of the last mesh (NaN without a history).
+/// The largest segment error of the path's mesh (NaN without a history).
 fn last_mesh_error(r: &Solve) -> f64 {
-    r.mesh_history.last().map_or(f64::NAN, |m| m.max_error)
+    r.answer_mesh().map_or(f64::NAN, |m| m.max_error)
 }
 
 /// The hardware verdict when the problem names `cmg.h0_Nms`.
@@ -130,10 +130,11 @@ fn hardware(r: &Solve) -> Option<String> {
         SolveStatus::Converged => "a ZPM path exists (the path below)",
         SolveStatus::SubproblemInfeasible => "no path found (subproblem proven infeasible)",
         SolveStatus::PeakAboveLimit => "no path: the minimum peak exceeds the limit",
-        _ if r.flies_within_limit() => {
+        _ if r.flies_within_limit() => &format!(
             "a ZPM path exists (the path below flies within the limit, verified by propagation; \
-             the solve did not converge, so it is not shown optimal)"
-        }
+             the solve ended {}, so it is not shown optimal)",
+            r.status
+        ),
         _ => "no path found (the solve did not converge; existence undecided)",
     };
     Some(format!(
