@@ -278,9 +278,8 @@ pub fn run_from(
         },
         settings,
     );
-    let sound = |s: &Solve| s.verification.passed && refine::peak_held(s);
-    let better = sound(&other)
-        && (!sound(&own) || other.plan.solution.objective < own.plan.solution.objective);
+    let better = refine::flies(&other)
+        && (!refine::flies(&own) || other.plan.solution.objective < own.plan.solution.objective);
     Ok(if better { other } else { own })
 }
 

@@ -41,7 +41,7 @@ pub const STALL_FEASIBILITY: f64 = 1e-6;
 /// error tolerance, not on the coarse one (on a long torque-free family
 /// case the coarse stall reported a peak 0.03 % below the analytic lower
 /// bound, a point of the discretisation alone).
-pub fn refines_past_stall(r: &Solve) -> bool {
+fn refines_past_stall(r: &Solve) -> bool {
     matches!(
         r.status,
         SolveStatus::Stalled | SolveStatus::IterationLimit | SolveStatus::LineSearchFailed
@@ -134,12 +134,16 @@ pub fn peak_held(r: &Solve) -> bool {
     r.peak_dense_nms() <= limit && r.verification.propagated_peak_momentum_nms <= limit
 }
 
+/// Whether `r`'s path flies: verified by propagation, the peak held.
+pub fn flies(r: &Solve) -> bool {
+    r.verification.passed && peak_held(r)
+}
+
 /// Whether `r` ends the refinement without a flyable path: its SQP did not
-/// converge (a budget cut, a stall, a failed solve) and its path is not
-/// verified with the peak held.
+/// converge (a budget cut, a stall, a failed solve) and its path does not
+/// fly.
 fn ends_unflown(r: &Solve) -> bool {
-    let flies = r.verification.passed && peak_held(r);
-    !(r.status.sqp_converged() || flies)
+    !(r.status.sqp_converged() || flies(r))
 }
 
 /// The ph settings of a problem.
@@ -192,7 +196,7 @@ pub fn refine(
         if stalled && !refines_past_stall(&current) {
             break;
         }
-        let flown = current.verification.passed && peak_held(&current);
+        let flown = flies(&current);
         let decision = loop {
             let mesh = &current.plan.zocp.mesh;
             match zpm_solver::next_mesh(mesh, &errors, &ph) {
@@ -251,7 +255,7 @@ pub fn refine(
     }
     if status.is_none() && current.status.sqp_converged() {
         // The loop bound was reached on a converged mesh.
-        status = Some(if current.verification.passed && peak_held(&current) {
+        status = Some(if flies(&current) {
             SolveStatus::MeshBudget
         } else {
             SolveStatus::NotVerified

@@ -252,8 +252,7 @@ pub fn best(solves: &[Solve]) -> usize {
     else {
         let flyable = solves.iter().enumerate().filter(|(_, r)| {
             r.status != SolveStatus::ScreenedOut
-                && r.verification.passed
-                && refine::peak_held(r)
+                && refine::flies(r)
                 && r.plan.objective_si().is_finite()
         });
         if let Some((i, _)) =
