@@ -226,3 +226,119 @@ fn committed_table2_is_current() {
         "results/table2.json is stale: run `zpm table2`"
     );
 }
+
+/// The state after flying `u(t)` (N·m) from `x0` for `t_end` s by RK4 in
+/// `steps` steps, and the largest `|h|` (N·m·s) at the steps.
+fn fly(
+    model: &zpm::model::StationModel,
+    x0: nalgebra::SVector<f64, 9>,
+    u: impl Fn(f64) -> nalgebra::Vector3<f64>,
+    t_end: f64,
+    steps: usize,
+) -> (nalgebra::SVector<f64, 9>, f64) {
+    let f =
+        |t: f64, x: &nalgebra::SVector<f64, 9>| zpm::model::state_derivative(model, t, x, &u(t));
+    let dt = t_end / steps as f64;
+    let mut x = x0;
+    let mut peak = x.fixed_rows::<3>(6).norm();
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let k1 = f(t, &x);
+        let k2 = f(t + dt / 2.0, &(x + k1 * (dt / 2.0)));
+        let k3 = f(t + dt / 2.0, &(x + k2 * (dt / 2.0)));
+        let k4 = f(t + dt, &(x + k3 * dt));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+        peak = peak.max(x.fixed_rows::<3>(6).norm());
+    }
+    (x, peak)
+}
+
+/// A problem whose end states are the ends of a flight of `duration_s`: a
+/// full tensor, a general initial attitude, rate and CMG momentum, the
+/// given environment, and the flown final attitude and rate. Returns it
+/// with the flown `|h(Δt)|` and peak `|h|` (N·m·s).
+fn flown_problem(duration_s: f64, environment: serde_json::Value) -> (Problem, f64, f64) {
+    let spec = |x0: &[f64], xf: Option<&[f64]>| {
+        let mut m = serde_json::json!({
+            "duration_s": duration_s,
+            "initial_mrp": [x0[0], x0[1], x0[2]],
+            "initial_rate_rad_s": [x0[3], x0[4], x0[5]],
+            "initial_momentum_Nms": [x0[6], x0[7], x0[8]],
+            "final_attitude": { "mrp": [0.1, 0.2, 0.3] },
+        });
+        if let Some(xf) = xf {
+            // The principal set: the shadow −σ/|σ|² is the same attitude.
+            let s2 = xf[0] * xf[0] + xf[1] * xf[1] + xf[2] * xf[2];
+            let k = if s2 > 1.0 { -1.0 / s2 } else { 1.0 };
+            m["final_attitude"] = serde_json::json!({ "mrp": [k * xf[0], k * xf[1], k * xf[2]] });
+            m["final_rate_rad_s"] = serde_json::json!([xf[3], xf[4], xf[5]]);
+        }
+        serde_json::json!({
+            "orbit": { "rate_rad_s": N },
+            "station": { "inertia_kg_m2": [[4e6, 1e5, -2e5], [1e5, 5e6, 3e5], [-2e5, 3e5, 7e6]] },
+            "maneuver": m,
+            "environment": environment,
+        })
+        .to_string()
+    };
+    let x0 = [0.05, -0.1, 0.2, 2e-4, -1.5e-3, 1e-4, 300.0, -200.0, 500.0];
+    let path = std::path::Path::new("flown.json");
+    let p = Problem::from_json_str(path, &spec(&x0, None)).unwrap();
+    let torque =
+        |t: f64| nalgebra::Vector3::new(20.0 * (t / 400.0).sin(), -15.0, 10.0 * (t / 700.0).cos());
+    let x0v = nalgebra::SVector::<f64, 9>::from_column_slice(&x0);
+    let (xf, peak) = fly(&p.station_model(), x0v, torque, duration_s, 30_000);
+    let p = Problem::from_json_str(path, &spec(&x0, Some(xf.as_slice()))).unwrap();
+    (p, xf.fixed_rows::<3>(6).norm(), peak)
+}
+
+#[test]
+fn without_torque_the_momentum_floor_is_the_final_momentum_conservation_fixes() {
+    // Known answer for the paper's yaw 90°: n |Jy − Jx| = 2200 N·m·s.
+    let f = bounds::momentum_floor(&load("yaw90"));
+    assert_relative_eq!(f.floor_nms, N * 2e6, max_relative = 1e-12);
+    assert_eq!(f.impulse_nms, 0.0);
+    assert_eq!(f.binding, bounds::FloorTerm::Conservation);
+    // Any flight without environment torque ends with the |h| the floor
+    // computes from its end states alone (attitudes, rates, h(0)).
+    let (p, h_end, peak) = flown_problem(3000.0, serde_json::json!({}));
+    let f = bounds::momentum_floor(&p);
+    assert_relative_eq!(f.conservation_nms, h_end, max_relative = 1e-9);
+    assert!(
+        f.floor_nms <= peak * (1.0 + 1e-12),
+        "{f:?} above the flown peak {peak}"
+    );
+}
+
+#[test]
+fn with_environment_torques_the_momentum_floor_stays_below_the_flown_peak() {
+    // Short enough that conservation less the impulse still sets the floor.
+    let env = serde_json::json!({
+        "gravity_gradient": true,
+        "disturbance_torque_Nm": [0.5, -0.3, 0.2],
+    });
+    let (p, h_end, peak) = flown_problem(200.0, env);
+    let f = bounds::momentum_floor(&p);
+    let eig = p.inertia_kg_m2.symmetric_eigen().eigenvalues;
+    let w = (0.5f64 * 0.5 + 0.3 * 0.3 + 0.2 * 0.2).sqrt();
+    assert_relative_eq!(
+        f.impulse_nms,
+        200.0 * (1.5 * N * N * (eig.max() - eig.min()) + w),
+        max_relative = 1e-12
+    );
+    assert_eq!(f.binding, bounds::FloorTerm::Conservation, "{f:?}");
+    // The flown end momentum is within the impulse of the conservation term.
+    assert!(
+        (f.conservation_nms - h_end).abs() <= f.impulse_nms,
+        "{f:?} vs {h_end}"
+    );
+    assert!(f.floor_nms <= peak, "{f:?} above the flown peak {peak}");
+    // Over a long turn the impulse swamps conservation: |h(0)| sets it.
+    let (p, _, _) = flown_problem(3000.0, serde_json::json!({ "gravity_gradient": true }));
+    let f = bounds::momentum_floor(&p);
+    assert_eq!(f.binding, bounds::FloorTerm::InitialMomentum, "{f:?}");
+    assert_relative_eq!(
+        f.floor_nms,
+        (300f64.powi(2) + 200f64.powi(2) + 500f64.powi(2)).sqrt()
+    );
+}

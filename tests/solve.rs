@@ -232,18 +232,16 @@ fn yaw90_gg_refines_the_mesh_until_it_is_converged_and_verified() {
     std::fs::remove_dir_all(&out_dir).unwrap();
 }
 
-#[test]
-fn too_small_gyros_report_the_minimum_peak_they_lack() {
-    // h0 = 400 N·m·s: |h| ≤ 4.35 · 400 = 1740 N·m·s, below yaw90's
-    // minimum peak (about 2200 N·m·s), so no path fits the array; the
-    // evidence is the minimum-peak optimum without the limit.
-    let dir = tmp("h0");
-    std::fs::create_dir_all(&dir).unwrap();
-    let base = root().join("problems/yaw90.json");
+/// `zpm solve` of `problems/STEM.json` with `cmg.h0_Nms` = `h0_nms`, in
+/// `dir`: it must exit 1 (no path within the limit); its summary text and
+/// trajectory file.
+fn solve_with_h0(dir: &std::path::Path, stem: &str, h0_nms: f64) -> (String, serde_json::Value) {
+    std::fs::create_dir_all(dir).unwrap();
+    let base = root().join(format!("problems/{stem}.json"));
     let mut spec: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&base).unwrap()).unwrap();
-    spec["cmg"]["h0_Nms"] = serde_json::json!(400.0);
-    let f = dir.join("yaw90_h0_400.json");
+        serde_json::from_str(&std::fs::read_to_string(base).unwrap()).unwrap();
+    spec["cmg"]["h0_Nms"] = serde_json::json!(h0_nms);
+    let f = dir.join(format!("{stem}_h0.json"));
     std::fs::write(&f, spec.to_string()).unwrap();
     let out_dir = dir.join("out");
     let out = zpm(&[
@@ -253,14 +251,31 @@ fn too_small_gyros_report_the_minimum_peak_they_lack() {
         out_dir.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(1));
-    let text = String::from_utf8_lossy(&out.stdout);
+    let traj = std::fs::read_to_string(out_dir.join("trajectory.json")).unwrap();
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        serde_json::from_str(&traj).unwrap(),
+    )
+}
+
+#[test]
+fn too_small_gyros_report_the_minimum_peak_they_lack() {
+    // h0 = 400 N·m·s: |h| ≤ 4.35 · 400 = 1740 N·m·s, below yaw180's
+    // minimum peak (about 2280 N·m·s), so no path fits the array; the
+    // evidence is the minimum-peak optimum without the limit (the momentum
+    // floor proves nothing here: a 180° yaw ends with the momentum it
+    // started with).
+    let dir = tmp("h0");
+    let base = root().join("problems/yaw180.json");
+    let (text, traj) = solve_with_h0(&dir, "yaw180", 400.0);
     assert!(text.contains("no path within the momentum limit"), "{text}");
-    let traj: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("trajectory.json")).unwrap())
-            .unwrap();
     assert_eq!(traj["status"], "peak-above-limit");
     let check = &traj["solver"]["limit_check"];
     assert_eq!(check["outcome"], "above", "{check}");
+    assert!(
+        check["momentum_floor_Nms"].as_f64().unwrap() < 1e-6,
+        "{check}"
+    );
     assert!((check["limit_Nms"].as_f64().unwrap() - 1740.0).abs() < 1e-9);
     // The minimum peak is the unlimited problem's optimum.
     let p_star = check["minimum_peak_Nms"].as_f64().unwrap();
@@ -279,6 +294,40 @@ fn too_small_gyros_report_the_minimum_peak_they_lack() {
         "{p_star} against {p_free}"
     );
     assert!(traj["verification"]["passed"].as_bool().unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn gyros_below_the_momentum_floor_are_refused_by_conservation() {
+    // h0 = 400 N·m·s: |h| ≤ 1740 N·m·s, below the 2200 N·m·s = n |Jy − Jx|
+    // that conservation fixes at the end of yaw90: no path exists, the
+    // limited problem is not searched, and the path shown is the minimum
+    // peak's, which reaches the floor.
+    let dir = tmp("floor");
+    let (text, traj) = solve_with_h0(&dir, "yaw90", 400.0);
+    assert!(text.contains("no ZPM path exists"), "{text}");
+    assert_eq!(traj["status"], "below-momentum-floor");
+    let check = &traj["solver"]["limit_check"];
+    assert_eq!(check["outcome"], "below-floor", "{check}");
+    assert_eq!(check["limited_status"], "below-momentum-floor", "{check}");
+    let floor = check["momentum_floor_Nms"].as_f64().unwrap();
+    assert!((floor / 2200.0 - 1.0).abs() < 1e-12, "{check}");
+    // The minimum peak without the limit is at the floor.
+    assert_eq!(check["minimum_peak_status"], "converged", "{check}");
+    let p_star = check["minimum_peak_Nms"].as_f64().unwrap();
+    assert!((p_star / floor - 1.0).abs() < 1e-6, "{check}");
+    assert!(
+        text.contains("within 0.1 % of the least any path can have"),
+        "{text}"
+    );
+    // Every start is the minimum-peak problem's, above the limit: none was
+    // a search within it.
+    let starts = traj["solver"]["starts"].as_array().unwrap();
+    assert!(!starts.is_empty());
+    for st in starts {
+        let peak = st["peak_nodes_Nms"].as_f64().unwrap_or(0.0);
+        assert!(peak > 1740.0 * 1.2, "{st}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -303,9 +303,7 @@ pub fn compute(p: &Problem) -> Bounds {
         }
         Coverage::General { .. } => {
             let boundary = end_state_momentum_change(p);
-            let eig = p.inertia_kg_m2.symmetric_eigen().eigenvalues;
-            let spread = eig.max() - eig.min();
-            let b = dt * 1.5 * n * n * spread;
+            let b = dt * gravity_gradient_torque_max_nm(p);
             Bounds {
                 coverage,
                 no_torque: BoundColumn::new(boundary / k_min, process),
@@ -324,6 +322,118 @@ pub fn compute(p: &Problem) -> Bounds {
     }
 }
 
+/// A lower bound on the peak CMG momentum `max_t |h(t)|` that every path of
+/// the model obeys, whatever its control (docs/model.md §6, the momentum
+/// floor). Why: the station's inertial angular momentum `H = Jω + h`
+/// changes only by the environment torques' impulse, and the end states fix
+/// `Jω` at both ends, so they fix `|h(Δt)|` up to that impulse.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MomentumFloor {
+    /// `|H(0) − (J ω_f)|` in inertial components (N·m·s, array total): the
+    /// final CMG momentum that conservation fixes without environment
+    /// torque, from the actual end attitudes and rates.
+    #[serde(rename = "conservation_Nms")]
+    pub conservation_nms: f64,
+    /// The largest impulse the environment torques can apply over `Δt`
+    /// (N·m·s): `Δt (max|τ_gg| + max|w + τ_aero|)`, with
+    /// `max|τ_gg| = 3n² (λmax − λmin)/2` over all attitudes.
+    #[serde(rename = "impulse_Nms")]
+    pub impulse_nms: f64,
+    /// `max{|h(0)|, the fixed |h(Δt)|, conservation − impulse}` (N·m·s):
+    /// no path has a smaller peak.
+    #[serde(rename = "floor_Nms")]
+    pub floor_nms: f64,
+    /// Which of the three sets the floor.
+    pub binding: FloorTerm,
+}
+
+/// The term of [`MomentumFloor`] that sets it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FloorTerm {
+    /// Conservation between the end states, less the impulse.
+    Conservation,
+    /// The initial CMG momentum `|h(0)|`.
+    InitialMomentum,
+    /// The fixed final CMG momentum `|h(Δt)|`.
+    FinalMomentum,
+}
+
+impl FloorTerm {
+    /// What proves the floor, as a summary states it.
+    pub fn reason(self) -> &'static str {
+        match self {
+            FloorTerm::Conservation => "conservation of angular momentum between the end states",
+            FloorTerm::InitialMomentum => "the initial CMG momentum |h(0)|",
+            FloorTerm::FinalMomentum => "the fixed final CMG momentum |h(Δt)|",
+        }
+    }
+}
+
+/// Inertial components of the body vector `v_body` at attitude `sigma` and
+/// time `t_s` (s from the maneuver's start): to orbit components by
+/// `C(σ)ᵀ`, then through the orbit frame's turn at `−n ŷ`.
+fn to_inertial(p: &Problem, t_s: f64, sigma: &Vector3<f64>, v_body: Vector3<f64>) -> Vector3<f64> {
+    let n = p.orbit_rate_rad_s;
+    model::dcm_from_axis_angle(&Vector3::y(), n * t_s) * (model::dcm(sigma).transpose() * v_body)
+}
+
+/// The largest gravity-gradient torque over all attitudes,
+/// `3n² (λmax − λmin)/2` (N·m; `λ` the eigenvalues of `J`).
+fn gravity_gradient_torque_max_nm(p: &Problem) -> f64 {
+    let n = p.orbit_rate_rad_s;
+    let eig = p.inertia_kg_m2.symmetric_eigen().eigenvalues;
+    1.5 * n * n * (eig.max() - eig.min())
+}
+
+/// The [`MomentumFloor`] of `p`.
+pub fn momentum_floor(p: &Problem) -> MomentumFloor {
+    let n = p.orbit_rate_rad_s;
+    let m = &p.maneuver;
+    let j = &p.inertia_kg_m2;
+    let omega0 = m
+        .omega0_rad_s
+        .unwrap_or_else(|| model::orbit_frame_rate(&m.sigma0, n));
+    let omega_f = m
+        .omega_f_rad_s
+        .unwrap_or_else(|| model::orbit_frame_rate(&m.sigma_f, n));
+    let start = to_inertial(p, 0.0, &m.sigma0, j * omega0 + m.h_initial_nms);
+    let end = to_inertial(p, m.duration_s, &m.sigma_f, j * omega_f);
+    let conservation_nms = (start - end).norm();
+    let gravity_gradient_nm = if p.gravity_gradient {
+        gravity_gradient_torque_max_nm(p)
+    } else {
+        0.0
+    };
+    // Per body axis, the constant torque plus the aerodynamic series'
+    // amplitudes bound that axis' component at every instant.
+    let other_nm = Vector3::from_fn(|i, _| {
+        let w = p.disturbance_torque_nm[i];
+        p.aero.map_or(w.abs(), |a| {
+            (w + a.a0[i]).abs() + a.a1[i].abs() + a.a2[i].abs()
+        })
+    })
+    .norm();
+    let impulse_nms = m.duration_s * (gravity_gradient_nm + other_nm);
+    let terms = [
+        (conservation_nms - impulse_nms, FloorTerm::Conservation),
+        (m.h_initial_nms.norm(), FloorTerm::InitialMomentum),
+        (
+            m.h_final_nms.map_or(0.0, |h| h.norm()),
+            FloorTerm::FinalMomentum,
+        ),
+    ];
+    let (floor_nms, binding) = terms
+        .into_iter()
+        .fold(terms[0], |best, t| if t.0 > best.0 { t } else { best });
+    MomentumFloor {
+        conservation_nms,
+        impulse_nms,
+        floor_nms,
+        binding,
+    }
+}
+
 /// Eq. (33)–(35) about the maneuver's own axis: `Θ eᵀJe / (Δt k_min)`
 /// (N·m·s per gyro).
 pub fn process_term(p: &Problem) -> f64 {
@@ -339,18 +449,12 @@ pub fn end_state_momentum_change(p: &Problem) -> f64 {
     let n = p.orbit_rate_rad_s;
     let m = &p.maneuver;
     let j = &p.inertia_kg_m2;
-    // Station momentum at LVLH hold, in orbit-frame components: Cᵀ J ω_o(σ).
-    let hold_orbit = |sigma: &Vector3<f64>| {
-        let c = model::dcm(sigma);
-        c.transpose() * (j * model::orbit_frame_rate(sigma, n))
+    // Station momentum at LVLH hold, in inertial components.
+    let hold = |t: f64, sigma: &Vector3<f64>, h: Vector3<f64>| {
+        to_inertial(p, t, sigma, j * model::orbit_frame_rate(sigma, n) + h)
     };
-    // Inertial components of an orbit-frame vector at time t: the orbit
-    // frame turns at −n ŷ, so v_I = Rot(ŷ, −n t) v_n.
-    let to_inertial =
-        |t: f64, v: Vector3<f64>| model::dcm_from_axis_angle(&Vector3::y(), n * t) * v;
-    let h0_orbit = model::dcm(&m.sigma0).transpose() * m.h_initial_nms;
-    let start = to_inertial(0.0, hold_orbit(&m.sigma0) + h0_orbit);
-    let end = to_inertial(m.duration_s, hold_orbit(&m.sigma_f));
+    let start = hold(0.0, &m.sigma0, m.h_initial_nms);
+    let end = hold(m.duration_s, &m.sigma_f, Vector3::zeros());
     let mut change = (start - end).norm();
     change = change.max(m.h_initial_nms.norm());
     if let Some(hf) = m.h_final_nms {

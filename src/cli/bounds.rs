@@ -58,6 +58,10 @@ fn bounds_json(p: &Problem, b: &Bounds) -> serde_json::Value {
             json!(matches!(b.coverage, Coverage::Paper { .. })),
         );
         obj.insert("verdict".into(), verdict.unwrap_or(serde_json::Value::Null));
+        obj.insert(
+            "momentum_floor".into(),
+            serde_json::to_value(bounds::momentum_floor(p)).unwrap_or_default(),
+        );
     }
     v
 }
@@ -132,6 +136,16 @@ fn bounds_text(p: &Problem, b: &Bounds) -> String {
         b.gravity_gradient_accumulation_nms,
         b.gravity_gradient_accumulation_formula
     );
+    let f = bounds::momentum_floor(p);
+    s += &format!(
+        "momentum floor of any path (this problem's end states and environment): {:.2} N·m·s \
+         (array total), set by {}; conservation between the end states {:.2}, the \
+         environment's largest impulse {:.2}\n",
+        f.floor_nms,
+        f.binding.reason(),
+        f.conservation_nms,
+        f.impulse_nms
+    );
     if let Some(h0) = p.cmg.h0_nms {
         s += &format!("\nHardware h0 = {h0} N·m·s:\n");
         s += &format!("  no torque:        {}\n", verdict_text(nt.verdict(h0)));
@@ -143,6 +157,12 @@ fn bounds_text(p: &Problem, b: &Bounds) -> String {
             } else {
                 "no torque"
             }
+        );
+    }
+    if let Some((limit, floor)) = crate::pipeline::limit::below_floor(p) {
+        s += &format!(
+            "\nThe momentum limit {limit:.2} N·m·s is below the momentum floor {floor:.2} N·m·s: \
+             no path exists within it.\n"
         );
     }
     s

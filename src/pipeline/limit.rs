@@ -11,10 +11,16 @@
 //! active together (degenerate), or no feasible point at all, and stalls
 //! or reports an infeasible linearisation; the problem without the limit
 //! has neither defect.
+//!
+//! A limit below the momentum floor (`analysis::bounds::momentum_floor`,
+//! what conservation of angular momentum proves every path needs) is
+//! settled before any search: no path exists, so only the minimum-peak
+//! problem is solved, to show how much the turn needs.
 
 use serde::Serialize;
 use zpm_solver::{Mesh, Settings, SolverError};
 
+use crate::analysis::bounds;
 use crate::ocp;
 use crate::pipeline::{Solve, SolveStatus, refine, run_from, run_on};
 use crate::problem::{ObjectiveKind, Problem};
@@ -36,6 +42,9 @@ pub struct LimitCheck {
     /// Its optimised peak `p*` (N·m·s), when it converged and verified.
     #[serde(rename = "minimum_peak_Nms")]
     pub minimum_peak_nms: Option<f64>,
+    /// The momentum floor every path obeys (N·m·s; docs/model.md §6).
+    #[serde(rename = "momentum_floor_Nms")]
+    pub momentum_floor_nms: f64,
     /// What decided the answer.
     pub outcome: LimitOutcome,
     /// Wall time of the minimum-peak solve (none when the caller had its
@@ -56,6 +65,89 @@ pub enum LimitOutcome {
     /// The minimum-peak solve did not decide (not converged, or `p*`
     /// within [`ABOVE_LIMIT`] of the limit): the limited solve stands.
     Undecided,
+    /// The limit is below the momentum floor: no path exists (a proof),
+    /// and the limited problem was not solved.
+    BelowFloor,
+}
+
+/// The limit and the momentum floor of `p` (N·m·s) when the floor exceeds
+/// the limit by more than [`ABOVE_LIMIT`]: then no path exists.
+pub fn below_floor(p: &Problem) -> Option<(f64, f64)> {
+    let limit = ocp::momentum_limit_nms(p)?;
+    let floor = bounds::momentum_floor(p).floor_nms;
+    (floor > limit * (1.0 + ABOVE_LIMIT)).then_some((limit, floor))
+}
+
+/// The answer of `p` when its limit is below the momentum floor (the limit
+/// and the floor, N·m·s, from [`below_floor`]): the minimum-peak problem's
+/// solve from `first` (or `known`, when the caller has it), with status
+/// [`SolveStatus::BelowMomentumFloor`] whatever that solve's outcome (the
+/// proof does not depend on it), unless it was interrupted.
+///
+/// # Errors
+/// A [`SolverError`] when the solver refuses a set-up.
+pub(crate) fn settle_by_floor(
+    p: &Problem,
+    first: &Mesh,
+    (limit, floor): (f64, f64),
+    verbose: bool,
+    threads: usize,
+    known: Option<Solve>,
+) -> Result<Solve, SolverError> {
+    if verbose {
+        eprintln!(
+            "limit: |h| ≤ {limit:.3} N·m·s is below the momentum floor {floor:.3} N·m·s \
+             (no path exists); solving the minimum peak without it"
+        );
+    }
+    let (mut m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known)?;
+    m.limit_check = Some(LimitCheck {
+        limit_nms: limit,
+        limited_status: SolveStatus::BelowMomentumFloor,
+        minimum_peak_status: m.status,
+        minimum_peak_nms: p_star,
+        momentum_floor_nms: floor,
+        outcome: LimitOutcome::BelowFloor,
+        time_s: spent_s,
+    });
+    m.time_s = spent_s;
+    // The answer is read as the limited problem's.
+    m.problem = p.clone();
+    m.plan.zocp.momentum_limit_nms = Some(limit);
+    if m.status != SolveStatus::Interrupted {
+        m.status = SolveStatus::BelowMomentumFloor;
+    }
+    Ok(m)
+}
+
+/// The minimum-peak problem of `p` solved from `first`, or `known` when the
+/// caller has it; with the wall time spent on it (s) and its optimised
+/// peak `p*` (N·m·s) when it converged and verified.
+fn minimum_peak(
+    p: &Problem,
+    first: &Mesh,
+    verbose: bool,
+    threads: usize,
+    known: Option<Solve>,
+) -> Result<(Solve, f64, Option<f64>), SolverError> {
+    let (m, spent_s) = match known {
+        Some(m) => (m, 0.0),
+        None => {
+            let m = run_on(
+                minimum_peak_problem(p),
+                Some(first.clone()),
+                verbose,
+                threads,
+            )?;
+            let t = m.time_s;
+            (m, t)
+        }
+    };
+    let p_star = m
+        .plan
+        .optimised_peak_nms()
+        .filter(|_| m.status == SolveStatus::Converged);
+    Ok((m, spent_s, p_star))
 }
 
 /// Whether `r` leaves a limit to be settled: it ended with neither a
@@ -109,28 +201,13 @@ pub fn settle(
             r.status
         );
     }
-    let (m, spent_s) = match known {
-        Some(m) => (m, 0.0),
-        None => {
-            let m = run_on(
-                minimum_peak_problem(p),
-                Some(first.clone()),
-                verbose,
-                threads,
-            )?;
-            let t = m.time_s;
-            (m, t)
-        }
-    };
-    let p_star = m
-        .plan
-        .optimised_peak_nms()
-        .filter(|_| m.status == SolveStatus::Converged);
+    let (m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known)?;
     let mut check = LimitCheck {
         limit_nms: limit,
         limited_status: r.status,
         minimum_peak_status: m.status,
         minimum_peak_nms: p_star,
+        momentum_floor_nms: bounds::momentum_floor(p).floor_nms,
         outcome: LimitOutcome::Undecided,
         time_s: spent_s,
     };
@@ -154,7 +231,7 @@ pub fn settle(
                 (r, st)
             }
         }
-        LimitOutcome::Undecided => {
+        LimitOutcome::Undecided | LimitOutcome::BelowFloor => {
             let st = r.status;
             (r, st)
         }

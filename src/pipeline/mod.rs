@@ -108,6 +108,9 @@ fn run_knowing(
         Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(p.time_limit_s));
     settings.interrupt = Some(interrupt::handle());
     let first = mesh.unwrap_or_else(|| Mesh::equal_segments(p.nodes_per_segment.clone()));
+    if let Some(proof) = limit::below_floor(&p) {
+        return limit::settle_by_floor(&p, &first, proof, verbose, threads, minimum);
+    }
     let all = ocp::starts(&p);
     let chosen_starts = &all[..p.starts.min(all.len())];
     let mirror_of = starts::mirrors(&p, &first, chosen_starts);
@@ -358,5 +361,41 @@ impl Solve {
         self.verification.passed
             && self.peak_dense_nms() <= within
             && self.verification.propagated_peak_momentum_nms <= within
+    }
+
+    /// The momentum floor of the problem: no path of the model has a
+    /// smaller peak `|h|` (N·m·s; docs/model.md §5).
+    pub fn momentum_floor_nms(&self) -> f64 {
+        crate::analysis::bounds::momentum_floor(&self.problem).floor_nms
+    }
+
+    /// Whether the path's peak is within [`refine::PEAK_TOLERANCE`] of the
+    /// least any path can have: verified by propagation, with the dense and
+    /// the propagated peak within that tolerance of the (positive) momentum
+    /// floor on either side, whatever the SQP's status. Why: the floor
+    /// bounds every path's peak from below, so a flown path that reaches it
+    /// has the minimum peak, even where the rest of the objective (the
+    /// torque term) is not converged; a peak below it means the flown path
+    /// missed its end state, so it proves nothing.
+    pub fn peak_at_floor(&self) -> bool {
+        let floor = self.momentum_floor_nms();
+        let at = |peak: f64| (peak / floor - 1.0).abs() <= refine::PEAK_TOLERANCE;
+        floor > 0.0
+            && self.verification.passed
+            && at(self.peak_dense_nms())
+            && at(self.verification.propagated_peak_momentum_nms)
+    }
+
+    /// Whether the path is a verified optimum: of the problem (status
+    /// `converged`), or of its minimum peak without the limit (status
+    /// `peak-above-limit`, or `below-momentum-floor` when that solve
+    /// converged).
+    pub fn optimum_verified(&self) -> bool {
+        self.status.optimum_verified()
+            || (self.status == SolveStatus::BelowMomentumFloor
+                && self
+                    .limit_check
+                    .as_ref()
+                    .is_some_and(|c| c.minimum_peak_status == SolveStatus::Converged))
     }
 }

@@ -20,6 +20,12 @@ pub enum SolveStatus {
     /// verified) needs more momentum than the limit: no path within it
     /// was found, and the path reported is that optimum.
     PeakAboveLimit,
+    /// The momentum limit is below the momentum floor that conservation of
+    /// angular momentum proves every path needs
+    /// ([`crate::analysis::bounds::MomentumFloor`]): no path exists, and
+    /// none was searched for; the path reported is the minimum-peak
+    /// solve's without the limit (its own status in `limit_check`).
+    BelowMomentumFloor,
     /// The SQP reached its iteration limit.
     IterationLimit,
     /// The SQP's KKT residual stopped falling (a stage with a next mesh).
@@ -73,6 +79,7 @@ impl SolveStatus {
             SolveStatus::MeshBudget => "mesh-budget",
             SolveStatus::SubproblemInfeasible => "subproblem-infeasible",
             SolveStatus::PeakAboveLimit => "peak-above-limit",
+            SolveStatus::BelowMomentumFloor => "below-momentum-floor",
             SolveStatus::IterationLimit => "iteration-limit",
             SolveStatus::Stalled => "stalled",
             SolveStatus::LineSearchFailed => "line-search-failed",
@@ -98,13 +105,15 @@ impl SolveStatus {
     }
 
     /// Whether the solve ended the search: a verified optimum, an
-    /// infeasible subproblem, or a minimum peak above the limit.
+    /// infeasible subproblem, a minimum peak above the limit, or a limit
+    /// below the momentum floor.
     pub fn is_final(self) -> bool {
         matches!(
             self,
             SolveStatus::Converged
                 | SolveStatus::SubproblemInfeasible
                 | SolveStatus::PeakAboveLimit
+                | SolveStatus::BelowMomentumFloor
         )
     }
 }

@@ -133,7 +133,7 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
     let bound = r.bound_nms();
     let h0_star = r.per_gyro_peak_nms();
     let ratio = h0_star / bound;
-    let verified = r.status.optimum_verified();
+    let verified = r.optimum_verified();
     let verdict = Verdict::classify(ratio, verified);
     let confirmation = if verdict == Verdict::NotSufficient {
         let c = confirm(p, &r, bound)?;
@@ -148,6 +148,12 @@ pub fn audit(p: &Problem) -> Result<(AuditRow, Solve), SolverError> {
             SolveStatus::PeakAboveLimit => format!(
                 "no path at h0 = bound: without the limit the minimum peak is {:.2} N·m·s",
                 c.plan.optimised_peak_nms().unwrap_or(f64::NAN)
+            ),
+            SolveStatus::BelowMomentumFloor => format!(
+                "no path at h0 = bound: conservation proves every path needs {:.2} N·m·s",
+                c.limit_check
+                    .as_ref()
+                    .map_or(f64::NAN, |l| l.momentum_floor_nms)
             ),
             o => format!("no path found at h0 = bound ({o})"),
         })

@@ -23,6 +23,8 @@ pub fn summary(r: &Solve) -> serde_json::Value {
         "per_gyro_peak_Nms": r.per_gyro_peak_nms(),
         "k_min": r.problem.cmg.k_min,
         "analytic_bound_h0_Nms": r.bound_nms(),
+        "momentum_floor_Nms": r.momentum_floor_nms(),
+        "peak_at_floor": r.peak_at_floor(),
         "bound_environment": if r.problem.gravity_gradient { "gravity-gradient" } else { "none" },
         "momentum_limit_Nms": r.plan.zocp.momentum_limit_nms,
         "peak_momentum_rate_Nm": r.dense.peak_hdot_nm(),
@@ -99,6 +101,20 @@ fn headline(r: &Solve) -> String {
             r.plan.zocp.momentum_limit_nms.unwrap_or(f64::NAN),
             r.plan.optimised_peak_nms().unwrap_or(f64::NAN)
         ),
+        SolveStatus::BelowMomentumFloor => {
+            let f = floor(r);
+            format!(
+                "no path within the momentum limit {:.3} N·m·s: {} proves every path needs at \
+                 least {:.3} N·m·s (the limited problem not searched); the path below is the \
+                 minimum-peak solve without the limit ({})",
+                r.plan.zocp.momentum_limit_nms.unwrap_or(f64::NAN),
+                f.binding.reason(),
+                f.floor_nms,
+                r.limit_check
+                    .as_ref()
+                    .map_or("not run", |c| c.minimum_peak_status.as_str())
+            )
+        }
         SolveStatus::SubproblemInfeasible => format!(
             "no path found: the linearised subproblems are infeasible and restoration cannot reduce the \
              violation below {:.2e} (the problem is likely infeasible)",
@@ -117,6 +133,11 @@ fn headline(r: &Solve) -> String {
     }
 }
 
+/// The momentum floor of the solve's problem.
+fn floor(r: &Solve) -> crate::analysis::bounds::MomentumFloor {
+    crate::analysis::bounds::momentum_floor(&r.problem)
+}
+
 /// The largest segment error of the path's mesh (NaN without a history).
 fn last_mesh_error(r: &Solve) -> f64 {
     r.answer_mesh().map_or(f64::NAN, |m| m.max_error)
@@ -130,6 +151,15 @@ fn hardware(r: &Solve) -> Option<String> {
         SolveStatus::Converged => "a ZPM path exists (the path below)",
         SolveStatus::SubproblemInfeasible => "no path found (subproblem proven infeasible)",
         SolveStatus::PeakAboveLimit => "no path: the minimum peak exceeds the limit",
+        SolveStatus::BelowMomentumFloor => {
+            let f = floor(r);
+            &format!(
+                "no ZPM path exists within this limit: {} proves every path needs at least \
+                 {:.2} N·m·s",
+                f.binding.reason(),
+                f.floor_nms
+            )
+        }
         _ if r.flies_within_limit() => &format!(
             "a ZPM path exists (the path below flies within the limit, verified by propagation; \
              the solve ended {}, so it is not shown optimal)",
@@ -168,6 +198,25 @@ fn path_lines(r: &Solve) -> String {
         },
         r.per_gyro_peak_nms() / b
     );
+    let f = floor(r);
+    if f.floor_nms > 0.0 {
+        let at_floor = match (r.peak_at_floor(), r.optimum_verified()) {
+            (false, _) => "",
+            (true, true) => ": the peak is within 0.1 % of the least any path can have",
+            (true, false) => {
+                ": the peak is within 0.1 % of the least any path can have (the rest of the \
+                 objective is not shown optimal)"
+            }
+        };
+        let _ = writeln!(
+            t,
+            "  momentum floor      {:.3} N·m·s: no path has a smaller peak ({}; docs/model.md \
+             §6); peak / floor {:.4}{at_floor}",
+            f.floor_nms,
+            f.binding.reason(),
+            r.peak_dense_nms() / f.floor_nms
+        );
+    }
     let _ = writeln!(
         t,
         "  final errors        attitude {:.2e} (MRP, {:.2e}°), rate {:.2e} rad/s{}",
@@ -267,9 +316,20 @@ fn limit_line(r: &Solve) -> String {
     let found = c
         .minimum_peak_nms
         .map_or_else(|| "undecided".to_string(), |p| format!("p* = {p:.3} N·m·s"));
+    let limited = if c.outcome == crate::pipeline::limit::LimitOutcome::BelowFloor {
+        format!(
+            "{:.3} N·m·s is below the momentum floor {:.3} N·m·s, not searched",
+            c.limit_nms, c.momentum_floor_nms
+        )
+    } else {
+        format!(
+            "within {:.3} N·m·s the solve ended {}",
+            c.limit_nms, c.limited_status
+        )
+    };
     format!(
-        "  limit check         within {:.3} N·m·s the solve ended {}; minimum peak without the limit: {}, {} ({:?}), {:.3} s\n",
-        c.limit_nms, c.limited_status, c.minimum_peak_status, found, c.outcome, c.time_s
+        "  limit check         {limited}; minimum peak without the limit: {}, {} ({:?}), {:.3} s\n",
+        c.minimum_peak_status, found, c.outcome, c.time_s
     )
 }
 

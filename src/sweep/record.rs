@@ -174,7 +174,7 @@ impl CaseRecord {
     /// A solved case.
     pub fn solved(case: &Case, r: &Solve) -> Self {
         let mut rec = Self::of_problem(case, &r.problem, r.status);
-        let verified = r.status.optimum_verified();
+        let verified = r.optimum_verified();
         rec.verified = r.verification.passed;
         rec.objective = finite(r.plan.objective_si());
         rec.peak_nms = finite(r.peak_dense_nms());

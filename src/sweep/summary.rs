@@ -134,6 +134,9 @@ fn cause_of(r: &CaseRecord) -> String {
         "peak-above-limit" => {
             "no path: the minimum peak without the limit (verified) exceeds it".into()
         }
+        "below-momentum-floor" => {
+            "no path: the limit is below the momentum floor (a proof; docs/model.md §6)".into()
+        }
         "not-verified" => {
             "converged, but propagation misses the target or the peak does not hold between the \
              nodes on every mesh"
