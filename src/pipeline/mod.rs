@@ -364,7 +364,7 @@ impl Solve {
     }
 
     /// The momentum floor of the problem: no path of the model has a
-    /// smaller peak `|h|` (N·m·s; docs/model.md §5).
+    /// smaller peak `|h|` (N·m·s; docs/model.md §6).
     pub fn momentum_floor_nms(&self) -> f64 {
         crate::analysis::bounds::momentum_floor(&self.problem).floor_nms
     }
