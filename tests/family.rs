@@ -537,6 +537,25 @@ fn a_stalled_flat_valley_keeps_the_finishs_better_verified_point() {
     );
 }
 
+/// A gravity-gradient roll (seed 2, case 67: 42° in 7623 s) whose refined
+/// meshes' SQP stalls at KKT residuals of 1e-7 to 5e-6, near a solution:
+/// there the finish from the stall's barrier (1e-3) moved the point along
+/// the flat valley and ended 300 iterations at stationarity 1e-5 to 5e-5, and the
+/// solve reached its 300 s budget; from the hand-over's barrier first
+/// (docs/solver.md §6a) it converges. About 130 s on two cores.
+#[test]
+#[ignore = "about two minutes; cargo test --release --test family -- --ignored a_stall_near"]
+fn a_stall_near_a_solution_is_finished_from_the_hand_overs_barrier() {
+    let (v, _) = case(2, 67);
+    let p = Problem::from_json_str(Path::new("family-67.json"), &v.to_string()).unwrap();
+    let r = pipeline::run_on(p, None, false, 2).unwrap();
+    assert_eq!(r.status, SolveStatus::Converged);
+    assert!(r.verification.passed);
+    assert!(zpm::pipeline::refine::peak_held(&r));
+    let last = r.mesh_history.last().unwrap();
+    assert!(last.max_error <= 1e-6, "{}", last.max_error);
+}
+
 /// A long torque-free roll (seed 1, case 7: 19° in 9409 s, 1.7 orbits, a
 /// near-degenerate station) whose peak |h| is pinned by the end state, so
 /// that the known minimum peak is the analytic torque-free bound itself and

@@ -64,6 +64,11 @@ pub(crate) const MU_START: f64 = 1e-3;
 pub(crate) const MU_START_NEAR: f64 = 1e-6;
 /// The barrier problem is solved when its error is below this many `μ`.
 const KAPPA_EPSILON: f64 = 10.0;
+/// A stopped SQP run whose KKT residual is at most this is near a
+/// solution: its point already solves the first barrier problem of the
+/// hand-over's start (`KAPPA_EPSILON × MU_START_NEAR`), so the finish
+/// after its stall starts there first, not at [`MU_START`].
+pub(crate) const NEAR_KKT: f64 = KAPPA_EPSILON * MU_START_NEAR;
 /// Linear and superlinear decrease of `μ`.
 const KAPPA_MU: f64 = 0.2;
 const THETA_MU: f64 = 1.5;

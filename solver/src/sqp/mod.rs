@@ -95,10 +95,12 @@ pub fn solve<P: Nlp>(
         if let Some(at) = sqp.checkpoint_decision(true) {
             return sqp.finish(Status::Screened, at);
         }
-        match sqp.adopt_interior_finish(settings.interior_finish, FinishFrom::Stall) {
-            Some(Ok(more)) => return sqp.end(Status::Converged, iterations + more),
-            Some(Err(best)) => unfinished_best = best,
-            None => {}
+        for &from in finish_starts(sqp.run.residuals.max()) {
+            match sqp.adopt_interior_finish(settings.interior_finish, from) {
+                Some(Ok(more)) => return sqp.end(Status::Converged, iterations + more),
+                Some(Err(best)) => unfinished_best = lower_residual(unfinished_best, best),
+                None => break,
+            }
         }
     }
     let mut result = sqp.end(status, iterations)?;
@@ -108,10 +110,34 @@ pub fn solve<P: Nlp>(
     Ok(result)
 }
 
+/// The finish's starts after a run that stopped with KKT residual `kkt`:
+/// within [`crate::interior::NEAR_KKT`] of a solution the hand-over's
+/// start first, then the stall's; otherwise the stall's. Reason: from such
+/// a point the stall's higher barrier moves it along a flat valley before
+/// it comes back, and each start converges points the other does not
+/// (docs/solver.md §6a). A residual that is not a number is not near.
+fn finish_starts(kkt: f64) -> &'static [FinishFrom] {
+    if kkt <= crate::interior::NEAR_KKT {
+        &[FinishFrom::Near, FinishFrom::Stall]
+    } else {
+        &[FinishFrom::Stall]
+    }
+}
+
+/// Of two unfinished iterates, the one with the smaller KKT residual.
+fn lower_residual(a: Option<Candidate>, b: Option<Candidate>) -> Option<Candidate> {
+    match (a, b) {
+        (Some(a), Some(b)) if b.residuals.max() < a.residuals.max() => Some(b),
+        (Some(a), _) => Some(a),
+        (None, b) => b,
+    }
+}
+
 /// Where the interior-point finish takes over.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum FinishFrom {
-    /// A run converging linearly near a solution (the hand-over).
+    /// A run converging linearly near a solution (the hand-over), or one
+    /// that stopped within [`crate::interior::NEAR_KKT`] of one.
     Near,
     /// A run that stalled, hit its iteration limit or failed its line search.
     Stall,
@@ -559,4 +585,44 @@ pub(crate) fn along(y: &[f64], d: &[f64], alpha: f64) -> Vec<f64> {
 /// `‖d‖∞`, for the log.
 pub(crate) fn step_norm(d: &[f64]) -> f64 {
     inf_norm(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stop at a point that solves the hand-over's first barrier problem
+    /// starts the finish there first; one farther away, or with a residual
+    /// that is not a number, only at the stall's barrier.
+    #[test]
+    fn a_stop_near_a_solution_starts_the_finish_at_the_hand_overs_barrier() {
+        let near = crate::interior::NEAR_KKT;
+        assert_eq!(finish_starts(near), [FinishFrom::Near, FinishFrom::Stall]);
+        assert_eq!(finish_starts(1e-9), [FinishFrom::Near, FinishFrom::Stall]);
+        assert_eq!(finish_starts(near * 1.01), [FinishFrom::Stall]);
+        assert_eq!(finish_starts(f64::NAN), [FinishFrom::Stall]);
+    }
+
+    /// The unfinished iterate kept is the one of smaller KKT residual.
+    #[test]
+    fn of_two_unfinished_iterates_the_lower_residual_is_kept() {
+        let at = |r: f64| {
+            Some(Candidate {
+                y: vec![r],
+                lambda: Vec::new(),
+                objective: 0.0,
+                residuals: Residuals {
+                    feasibility: 0.0,
+                    stationarity: r,
+                    complementarity: 0.0,
+                },
+            })
+        };
+        let y = |c: Option<Candidate>| c.map(|c| c.y[0]);
+        assert_eq!(y(lower_residual(at(1e-6), at(1e-7))), Some(1e-7));
+        assert_eq!(y(lower_residual(at(1e-7), at(1e-6))), Some(1e-7));
+        assert_eq!(y(lower_residual(None, at(1e-6))), Some(1e-6));
+        assert_eq!(y(lower_residual(at(1e-6), None)), Some(1e-6));
+        assert_eq!(y(lower_residual(None, None)), None);
+    }
 }
