@@ -65,9 +65,9 @@ pub(crate) const MU_START_NEAR: f64 = 1e-6;
 /// The barrier problem is solved when its error is below this many `μ`.
 const KAPPA_EPSILON: f64 = 10.0;
 /// A stopped SQP run whose KKT residual is at most this is near a
-/// solution: its point already solves the first barrier problem of the
-/// hand-over's start (`KAPPA_EPSILON × MU_START_NEAR`), so the finish
-/// after its stall starts there first, not at [`MU_START`].
+/// solution: its residual is within the tolerance of the hand-over's
+/// first barrier problem (`KAPPA_EPSILON × MU_START_NEAR`), so the finish
+/// after its stop starts at that barrier first, then at [`MU_START`].
 pub(crate) const NEAR_KKT: f64 = KAPPA_EPSILON * MU_START_NEAR;
 /// Linear and superlinear decrease of `μ`.
 const KAPPA_MU: f64 = 0.2;
@@ -225,7 +225,7 @@ pub(crate) struct Unfinished {
 
 impl Unfinished {
     /// Two tries as one: their iterations, the better of their bests.
-    fn or(self, other: Unfinished) -> Unfinished {
+    pub(crate) fn or(self, other: Unfinished) -> Unfinished {
         let spent = self.spent + other.spent;
         let best = match (self.best, other.best) {
             (Some(a), Some(b)) if b.residuals.max() < a.residuals.max() => Some(b),

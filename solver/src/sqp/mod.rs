@@ -81,7 +81,7 @@ pub fn solve<P: Nlp>(
         let limit = settings
             .interior_finish
             .map(|l| l.min(HANDOVER_INTERIOR_ITERATIONS));
-        if let Some(Ok(more)) = sqp.adopt_interior_finish(limit, FinishFrom::Near) {
+        if let Some(Ok(more)) = sqp.adopt_interior_finish(limit, &[FinishFrom::Near]) {
             return sqp.end(Status::Converged, iterations + more);
         }
         // The finish did not converge: the SQP goes on from its point.
@@ -95,12 +95,11 @@ pub fn solve<P: Nlp>(
         if let Some(at) = sqp.checkpoint_decision(true) {
             return sqp.finish(Status::Screened, at);
         }
-        for &from in finish_starts(sqp.run.residuals.max()) {
-            match sqp.adopt_interior_finish(settings.interior_finish, from) {
-                Some(Ok(more)) => return sqp.end(Status::Converged, iterations + more),
-                Some(Err(best)) => unfinished_best = lower_residual(unfinished_best, best),
-                None => break,
-            }
+        let froms = finish_starts(sqp.run.residuals.max());
+        match sqp.adopt_interior_finish(settings.interior_finish, froms) {
+            Some(Ok(more)) => return sqp.end(Status::Converged, iterations + more),
+            Some(Err(best)) => unfinished_best = best,
+            None => {}
         }
     }
     let mut result = sqp.end(status, iterations)?;
@@ -113,23 +112,15 @@ pub fn solve<P: Nlp>(
 /// The finish's starts after a run that stopped with KKT residual `kkt`:
 /// within [`crate::interior::NEAR_KKT`] of a solution the hand-over's
 /// start first, then the stall's; otherwise the stall's. Reason: from such
-/// a point the stall's higher barrier moves it along a flat valley before
-/// it comes back, and each start converges points the other does not
-/// (docs/solver.md §6a). A residual that is not a number is not near.
+/// a point the stall's higher barrier first moves it along a flat valley,
+/// and may not bring it back within the iteration limit, while each start
+/// converges points the other does not (docs/solver.md §6a). A residual
+/// that is not a number is not near.
 fn finish_starts(kkt: f64) -> &'static [FinishFrom] {
     if kkt <= crate::interior::NEAR_KKT {
         &[FinishFrom::Near, FinishFrom::Stall]
     } else {
         &[FinishFrom::Stall]
-    }
-}
-
-/// Of two unfinished iterates, the one with the smaller KKT residual.
-fn lower_residual(a: Option<Candidate>, b: Option<Candidate>) -> Option<Candidate> {
-    match (a, b) {
-        (Some(a), Some(b)) if b.residuals.max() < a.residuals.max() => Some(b),
-        (Some(a), _) => Some(a),
-        (None, b) => b,
     }
 }
 
@@ -487,10 +478,7 @@ impl<P: Nlp> Sqp<'_, P> {
             mu,
         };
         let (settings, run) = (self.settings, &self.run);
-        let go_on = || {
-            settings.budget_spent().is_none()
-                && !settings.time_limit_s.is_some_and(|t| run.elapsed_s() >= t)
-        };
+        let go_on = || budget_left(settings, run);
         if settings.verbose {
             eprintln!("interior-point finish");
         }
@@ -506,38 +494,48 @@ impl<P: Nlp> Sqp<'_, P> {
         found
     }
 
-    /// The interior-point finish from the current point in at most `limit`
-    /// iterations (`None`: the finish is off). Converged, its point is
-    /// adopted: `Ok` with its iterations. Not converged, the point is
-    /// unchanged: `Err` with its best iterate if that has a smaller KKT
-    /// residual than the run's point.
+    /// The interior-point finish from the current point, from each start of
+    /// `froms` in turn while the budget lasts, in at most `limit`
+    /// iterations each (`None`: the finish is off). Converged, its point is
+    /// adopted: `Ok` with the iterations of every attempt. Not converged,
+    /// the point is unchanged: `Err` with the attempts' best iterate if that
+    /// has a smaller KKT residual than the run's point.
     fn adopt_interior_finish(
         &mut self,
         limit: Option<usize>,
-        from: FinishFrom,
+        froms: &[FinishFrom],
     ) -> Option<Result<usize, Option<Candidate>>> {
-        match self.interior_finish(limit?, from) {
-            Ok(f) => {
-                self.y = f.y;
-                self.lambda = f.lambda;
-                self.run.residuals = f.residuals;
-                self.reevaluate();
-                Some(Ok(f.iterations))
+        let limit = limit?;
+        let mut unfinished = crate::interior::Unfinished {
+            spent: 0,
+            best: None,
+        };
+        for (k, &from) in froms.iter().enumerate() {
+            if k > 0 && !budget_left(self.settings, &self.run) {
+                break;
             }
-            Err(u) => {
-                let own = self.run.residuals.max();
-                let best = u
-                    .best
-                    .filter(|b| b.residuals.max() < own)
-                    .map(|b| Candidate {
-                        y: b.y,
-                        lambda: b.lambda,
-                        objective: b.objective,
-                        residuals: b.residuals,
-                    });
-                Some(Err(best))
+            match self.interior_finish(limit, from) {
+                Ok(f) => {
+                    self.y = f.y;
+                    self.lambda = f.lambda;
+                    self.run.residuals = f.residuals;
+                    self.reevaluate();
+                    return Some(Ok(unfinished.spent + f.iterations));
+                }
+                Err(u) => unfinished = unfinished.or(u),
             }
         }
+        let own = self.run.residuals.max();
+        let best = unfinished
+            .best
+            .filter(|b| b.residuals.max() < own)
+            .map(|b| Candidate {
+                y: b.y,
+                lambda: b.lambda,
+                objective: b.objective,
+                residuals: b.residuals,
+            });
+        Some(Err(best))
     }
 
     /// [`Sqp::finish`], or screened at the checkpoint if a pending decision
@@ -567,6 +565,13 @@ impl<P: Nlp> Sqp<'_, P> {
     }
 }
 
+/// Whether the run's time budget, the caller's deadline and interrupt
+/// leave it time to go on.
+fn budget_left(settings: &Settings, run: &Run) -> bool {
+    settings.budget_spent().is_none()
+        && !settings.time_limit_s.is_some_and(|t| run.elapsed_s() >= t)
+}
+
 /// The diagonal (order `n`) of a triplet matrix with values `values`,
 /// from its diagonal triplets `(position, row)`.
 pub(crate) fn diagonal(n: usize, triplets: &[(usize, usize)], values: &[f64]) -> Vec<f64> {
@@ -591,8 +596,8 @@ pub(crate) fn step_norm(d: &[f64]) -> f64 {
 mod tests {
     use super::*;
 
-    /// A stop at a point that solves the hand-over's first barrier problem
-    /// starts the finish there first; one farther away, or with a residual
+    /// A stop within the hand-over's first barrier tolerance starts the
+    /// finish at that barrier first; one farther away, or with a residual
     /// that is not a number, only at the stall's barrier.
     #[test]
     fn a_stop_near_a_solution_starts_the_finish_at_the_hand_overs_barrier() {
@@ -601,28 +606,5 @@ mod tests {
         assert_eq!(finish_starts(1e-9), [FinishFrom::Near, FinishFrom::Stall]);
         assert_eq!(finish_starts(near * 1.01), [FinishFrom::Stall]);
         assert_eq!(finish_starts(f64::NAN), [FinishFrom::Stall]);
-    }
-
-    /// The unfinished iterate kept is the one of smaller KKT residual.
-    #[test]
-    fn of_two_unfinished_iterates_the_lower_residual_is_kept() {
-        let at = |r: f64| {
-            Some(Candidate {
-                y: vec![r],
-                lambda: Vec::new(),
-                objective: 0.0,
-                residuals: Residuals {
-                    feasibility: 0.0,
-                    stationarity: r,
-                    complementarity: 0.0,
-                },
-            })
-        };
-        let y = |c: Option<Candidate>| c.map(|c| c.y[0]);
-        assert_eq!(y(lower_residual(at(1e-6), at(1e-7))), Some(1e-7));
-        assert_eq!(y(lower_residual(at(1e-7), at(1e-6))), Some(1e-7));
-        assert_eq!(y(lower_residual(None, at(1e-6))), Some(1e-6));
-        assert_eq!(y(lower_residual(at(1e-6), None)), Some(1e-6));
-        assert_eq!(y(lower_residual(None, None)), None);
     }
 }
