@@ -326,7 +326,7 @@ fn report(seed: u64, outcomes: &BTreeMap<usize, Outcome>) -> String {
     let pct = |a: usize, b: usize| 100.0 * a as f64 / b.max(1) as f64;
     let shown = count(&|o| o.detail.as_ref().is_some_and(|d| d.flies_unconverged));
     let definite = converged + infeasible + above + floored + shown + at_floor;
-    let command = if (seed, n) == (STUDY_SEED, STUDY_CASES) {
+    let command = if committed_study(seed, n) {
         "cargo test --release --test family -- --ignored".to_string()
     } else {
         format!(
@@ -476,6 +476,12 @@ fn twenty_random_problems_end_with_honest_statuses() {
 const STUDY_SEED: u64 = 1;
 const STUDY_CASES: usize = 300;
 
+/// Whether `seed` and `n` cases are the committed study (written to
+/// `results/family.md`, with the plain command).
+fn committed_study(seed: u64, n: usize) -> bool {
+    (seed, n) == (STUDY_SEED, STUDY_CASES)
+}
+
 /// The study: 300 cases of seed 1; writes `results/family.md`. Another
 /// sample, to measure out of the committed one: `ZPM_FAMILY_SEED` and
 /// `ZPM_FAMILY_CASES`, written to `ZPM_FAMILY_OUT` (default `family.md`
@@ -486,7 +492,7 @@ fn three_hundred_random_problems() {
     let var = |k: &str| std::env::var(k).ok();
     let seed: u64 = var("ZPM_FAMILY_SEED").map_or(STUDY_SEED, |v| v.parse().unwrap());
     let n: usize = var("ZPM_FAMILY_CASES").map_or(STUDY_CASES, |v| v.parse().unwrap());
-    let out = if (seed, n) == (STUDY_SEED, STUDY_CASES) {
+    let out = if committed_study(seed, n) {
         root().join("results/family.md")
     } else {
         var("ZPM_FAMILY_OUT").map_or_else(
@@ -540,9 +546,9 @@ fn a_stalled_flat_valley_keeps_the_finishs_better_verified_point() {
 /// A gravity-gradient roll (seed 2, case 67: 42° in 7623 s) whose refined
 /// meshes' SQP stalls at KKT residuals of 1e-7 to 5e-6, near a solution:
 /// there the finish from the stall's barrier (1e-3) moved the point along
-/// the flat valley and ended 300 iterations at stationarity 1e-5 to 5e-5, and the
-/// solve reached its 300 s budget; from the hand-over's barrier first
-/// (docs/solver.md §6a) it converges. About 130 s on two cores.
+/// the flat valley and ended 300 iterations at stationarity 1e-5 to 5e-5,
+/// and the solve reached its 300 s budget; from the hand-over's barrier
+/// first (docs/solver.md §6a) it converges. About two minutes on two cores.
 #[test]
 #[ignore = "about two minutes; cargo test --release --test family -- --ignored a_stall_near"]
 fn a_stall_near_a_solution_is_finished_from_the_hand_overs_barrier() {
