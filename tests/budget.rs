@@ -153,6 +153,32 @@ fn a_time_budget_ends_the_solve() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A budget spent before the first SQP iteration still lets the reported
+/// path be propagated to its end: the status is the budget's, and the
+/// verification says whether the path flies instead of "stopped".
+#[test]
+fn a_spent_budget_does_not_stop_the_propagation() {
+    let dir = tmp("budget-propagation");
+    let out_dir = dir.join("out");
+    let out = zpm(&[
+        "solve",
+        "problems/yaw90.json",
+        "--time-limit",
+        "0.001",
+        "--json",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["status"], "time-limit", "{s}");
+    let v = &s["verification"];
+    assert!(v["failure"].is_null(), "{v}");
+    assert!(v["steps"].as_u64().is_some_and(|n| n > 0), "{v}");
+    assert!(v["final_attitude_error"].is_number(), "{v}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The summary's first line names the solve's status, not the last SQP's:
 /// a budget can end the solve between meshes, after one that converged.
 #[test]

@@ -289,9 +289,19 @@ pub fn run_from(
 /// `plan`'s dense samples, propagation check and status.
 fn assess(p: &Problem, plan: Plan, settings: &Settings) -> Solve {
     let dense = sample(&plan, p.maneuver.duration_s, DENSE_POINTS);
-    let stop = || settings.budget_spent().is_some();
+    // Only an interrupt stops the propagation, not the time budget: it is
+    // bounded by its step budget and costs milliseconds (5 ms for a
+    // 10058 s turn on 255 nodes), and a cut one leaves a budget-cut path
+    // without the verdict its user needs most, whether it flies.
+    let stop = || {
+        settings
+            .interrupt
+            .as_ref()
+            .is_some_and(Interrupt::is_raised)
+    };
     let verification = verify::verify(&plan, &dense.t_s, &dense.h_norm_nms, &stop);
-    // A budget spent during the propagation is the solve's outcome.
+    // A budget spent by now is the solve's outcome unless its path flies
+    // (docs/solver.md §14).
     let status = match settings.budget_spent() {
         Some(cut) if !verification.passed => SolveStatus::of_sqp(cut),
         _ => SolveStatus::of(plan.solution.status, verification.passed),

@@ -33,7 +33,8 @@ pub enum PropagationFailure {
     StepUnderflow,
     /// The state became non-finite.
     NonFinite,
-    /// The caller's stop condition (a time budget, an interrupt) held.
+    /// The caller's stop condition held (an interrupt; the time budget for
+    /// the transition matrix of [`crate::pipeline::sensitivity`]).
     Stopped,
 }
 
@@ -43,7 +44,7 @@ impl std::fmt::Display for PropagationFailure {
             PropagationFailure::StepBudget => "step budget exhausted",
             PropagationFailure::StepUnderflow => "step size below the smallest step",
             PropagationFailure::NonFinite => "non-finite state",
-            PropagationFailure::Stopped => "stopped by the time budget or an interrupt",
+            PropagationFailure::Stopped => "stopped by an interrupt",
         })
     }
 }

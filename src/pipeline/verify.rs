@@ -83,7 +83,7 @@ pub fn tolerances() -> Tolerances {
 
 /// Propagate a plan's control and compare with its targets; `times_s` is
 /// the dense grid (s), `planned_h` the planned `|h|` there (N·m·s); the
-/// propagation stops early when `stop` holds (a spent time budget).
+/// propagation stops early when `stop` holds (an interrupt).
 pub fn verify(
     plan: &Plan,
     times_s: &[f64],
