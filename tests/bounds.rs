@@ -342,3 +342,25 @@ fn with_environment_torques_the_momentum_floor_stays_below_the_flown_peak() {
         (300f64.powi(2) + 200f64.powi(2) + 500f64.powi(2)).sqrt()
     );
 }
+
+#[test]
+fn the_optimised_peak_is_bounded_below_by_the_momentum_floor() {
+    // yaw 90° without torque: the floor is n |Jy − Jx| = 2200 N·m·s, so
+    // the peak parameter starts at 0.999 × 2200 N·m·s.
+    let p = load("yaw90");
+    let z = zpm::ocp::build(&p, None);
+    let lower_nms = z.ocp.param_bounds.lower[0] * z.units.momentum_nms();
+    assert_relative_eq!(
+        lower_nms,
+        (1.0 - zpm::ocp::PEAK_FLOOR_MARGIN) * N * 2e6,
+        max_relative = 1e-12
+    );
+    // Without a peak objective the parameter stays fixed at 0.
+    let text = std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap();
+    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    spec["objective"] = serde_json::json!({ "kind": "torque-energy" });
+    let q = Problem::from_json_str(std::path::Path::new("energy.json"), &spec.to_string()).unwrap();
+    let z = zpm::ocp::build(&q, None);
+    assert_eq!(z.ocp.param_bounds.lower, vec![0.0]);
+    assert_eq!(z.ocp.param_bounds.upper, vec![0.0]);
+}

@@ -52,6 +52,17 @@ pub fn momentum_limit_nms(p: &Problem) -> Option<f64> {
     }
 }
 
+/// The optimised peak `p` is bounded below by `1 − PEAK_FLOOR_MARGIN` times
+/// the momentum floor (docs/model.md §6). Why: no path of the continuous
+/// problem has a lower peak, but a coarse mesh's collocation error can
+/// break the conservation the floor rests on, and its optimum then sits
+/// far below it (family seed 2, case 80: 2488.5 N·m·s at the nodes of the
+/// first mesh against a floor of 4157.7), a path of the discretisation
+/// alone that the refinement starts from. Why not 0: the bound must stay
+/// inactive on a mesh-converged path, whose peak can sit at the floor;
+/// 0.1 % is the margin within which a peak counts as at the floor.
+pub const PEAK_FLOOR_MARGIN: f64 = 1e-3;
+
 /// Build the ZPM optimal control problem of a validated problem, on the
 /// problem's mesh or on `mesh` when given, toward the problem's final
 /// attitude.
@@ -95,9 +106,12 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
     let limit = momentum_limit_nms(p);
     ocp.cones = cones(p, &units, limit);
     ocp.param_bounds = if p.objective.has_peak() {
-        // p̄ ≥ 0 bounds |h̄| at every state point.
+        // p̄ bounds |h̄| at every state point, and is itself bounded below
+        // by the momentum floor less its margin (0 without a floor).
+        let floor_nms = crate::analysis::bounds::momentum_floor(p).floor_nms;
+        let lower = (1.0 - PEAK_FLOOR_MARGIN) * floor_nms / units.momentum_nms();
         Bounds {
-            lower: vec![0.0],
+            lower: vec![lower.max(0.0)],
             upper: vec![f64::INFINITY],
         }
     } else {
