@@ -60,7 +60,8 @@ pub fn momentum_limit_nms(p: &Problem) -> Option<f64> {
 /// first mesh against a floor of 4157.7), a path of the discretisation
 /// alone that the refinement starts from. Why not 0: the bound must stay
 /// inactive on a mesh-converged path, whose peak can sit at the floor;
-/// 0.1 % is the margin within which a peak counts as at the floor.
+/// 0.1 % is the margin within which a peak counts as at the floor, and
+/// as held ([`crate::pipeline::refine::PEAK_TOLERANCE`]).
 pub const PEAK_FLOOR_MARGIN: f64 = 1e-3;
 
 /// Build the ZPM optimal control problem of a validated problem, on the

@@ -218,8 +218,32 @@ fn explain_miss(r: &mut Solve, settings: &Settings) {
         return;
     }
     let tf_nd = r.problem.maneuver.duration_s / r.plan.zocp.units.time_s();
-    let stop = || settings.budget_spent().is_some();
+    let stop = propagation_stop(settings, r.problem.time_limit_s);
     r.verification.open_loop_amplification = sensitivity::amplification(&r.plan, tf_nd, &stop);
+}
+
+/// The share of the time budget a propagation may run past the deadline
+/// ([`propagation_stop`]), and the least such grace (s).
+pub const PROPAGATION_GRACE: (f64, f64) = (0.1, 1.0);
+
+/// When a propagation stops: at an interrupt, or once the deadline is
+/// [`PROPAGATION_GRACE`] of the budget `budget_s` (s) behind. Why not at the
+/// deadline: a propagation costs milliseconds (2–7 ms for a 10058 s turn on
+/// 255 nodes), and a cut one leaves a budget-cut path without the verdict
+/// its user needs most, whether it flies. Why a grace at all: after the
+/// deadline every solve still propagates its path, and the grace bounds
+/// what they add whatever their step counts.
+fn propagation_stop(settings: &Settings, budget_s: f64) -> impl Fn() -> bool + '_ {
+    let (share, least_s) = PROPAGATION_GRACE;
+    let grace = std::time::Duration::from_secs_f64((share * budget_s).max(least_s));
+    let late = settings.deadline.and_then(|d| d.checked_add(grace));
+    move || {
+        settings
+            .interrupt
+            .as_ref()
+            .is_some_and(Interrupt::is_raised)
+            || late.is_some_and(|l| std::time::Instant::now() >= l)
+    }
 }
 
 /// The cores to run starts on.
@@ -289,19 +313,10 @@ pub fn run_from(
 /// `plan`'s dense samples, propagation check and status.
 fn assess(p: &Problem, plan: Plan, settings: &Settings) -> Solve {
     let dense = sample(&plan, p.maneuver.duration_s, DENSE_POINTS);
-    // Only an interrupt stops the propagation, not the time budget: it is
-    // bounded by its step budget and costs milliseconds (5 ms for a
-    // 10058 s turn on 255 nodes), and a cut one leaves a budget-cut path
-    // without the verdict its user needs most, whether it flies.
-    let stop = || {
-        settings
-            .interrupt
-            .as_ref()
-            .is_some_and(Interrupt::is_raised)
-    };
+    let stop = propagation_stop(settings, p.time_limit_s);
     let verification = verify::verify(&plan, &dense.t_s, &dense.h_norm_nms, &stop);
-    // A budget spent by now is the solve's outcome unless its path flies
-    // (docs/solver.md §14).
+    // A budget spent by now is the solve's outcome unless its path
+    // verifies (docs/solver.md §14).
     let status = match settings.budget_spent() {
         Some(cut) if !verification.passed => SolveStatus::of_sqp(cut),
         _ => SolveStatus::of(plan.solution.status, verification.passed),
@@ -407,5 +422,38 @@ impl Solve {
                     .limit_check
                     .as_ref()
                     .is_some_and(|c| c.minimum_peak_status == SolveStatus::Converged))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, Instant};
+
+    #[test]
+    fn a_propagation_stops_at_an_interrupt_or_past_the_deadlines_grace() {
+        // A 100 s budget: the grace is 10 s; a 1 s budget: the least, 1 s.
+        let at = |behind_s: f64, budget_s: f64| {
+            let settings = Settings {
+                deadline: Instant::now().checked_sub(Duration::from_secs_f64(behind_s)),
+                interrupt: Some(Interrupt::new()),
+                ..Settings::default()
+            };
+            let stop = propagation_stop(&settings, budget_s)();
+            (stop, settings)
+        };
+        assert!(!at(5.0, 100.0).0, "5 s past a 100 s budget's deadline");
+        assert!(at(11.0, 100.0).0, "11 s past a 100 s budget's deadline");
+        assert!(!at(0.5, 1.0).0, "0.5 s past a 1 s budget's deadline");
+        assert!(at(1.5, 1.0).0, "1.5 s past a 1 s budget's deadline");
+        let (_, settings) = at(0.0, 100.0);
+        assert!(!propagation_stop(&settings, 100.0)());
+        if let Some(i) = &settings.interrupt {
+            i.raise();
+        }
+        assert!(propagation_stop(&settings, 100.0)(), "an interrupt");
+        // Without a deadline only an interrupt stops it.
+        let free = Settings::default();
+        assert!(!propagation_stop(&free, 100.0)());
     }
 }

@@ -33,8 +33,8 @@ pub enum PropagationFailure {
     StepUnderflow,
     /// The state became non-finite.
     NonFinite,
-    /// The caller's stop condition held (an interrupt; the time budget for
-    /// the transition matrix of [`crate::pipeline::sensitivity`]).
+    /// The caller's stop condition held (an interrupt, or the time budget's
+    /// deadline well past: docs/solver.md §14).
     Stopped,
 }
 
@@ -44,7 +44,7 @@ impl std::fmt::Display for PropagationFailure {
             PropagationFailure::StepBudget => "step budget exhausted",
             PropagationFailure::StepUnderflow => "step size below the smallest step",
             PropagationFailure::NonFinite => "non-finite state",
-            PropagationFailure::Stopped => "stopped by an interrupt",
+            PropagationFailure::Stopped => "stopped by an interrupt or the time budget",
         })
     }
 }

@@ -83,7 +83,8 @@ pub fn tolerances() -> Tolerances {
 
 /// Propagate a plan's control and compare with its targets; `times_s` is
 /// the dense grid (s), `planned_h` the planned `|h|` there (N·m·s); the
-/// propagation stops early when `stop` holds (an interrupt).
+/// propagation stops early when `stop` holds (an interrupt, the time
+/// budget's grace).
 pub fn verify(
     plan: &Plan,
     times_s: &[f64],
