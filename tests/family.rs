@@ -565,12 +565,16 @@ fn a_stall_near_a_solution_is_finished_from_the_hand_overs_barrier() {
 /// A long torque-free roll (seed 1, case 7: 19° in 9409 s, 1.7 orbits, a
 /// near-degenerate station) whose peak |h| is pinned by the end state, so
 /// that the known minimum peak is the analytic torque-free bound itself and
-/// only the torque regulariser's flat valley is left to converge: the SQP
-/// alone stalls there (stationarity ~1e-6 after 80 iterations), the
-/// interior-point finish converges it. One start, to keep the default run
-/// short.
+/// only the torque regulariser's flat valley is left to converge. Before
+/// the peak was bounded below by the momentum floor (docs/model.md §6) the
+/// SQP alone stalled there (stationarity ~1e-6 after 80 iterations) and
+/// the interior-point finish converged it. With the bound the SQP alone
+/// converges it too, to the same objective within 1e-7 but a peak 4.6e-4
+/// above the bound (the valley is that flat in the peak: the torque term
+/// makes up the difference); the finish's peak is the bound within 1e-5.
+/// One start, to keep the default run short.
 #[test]
-fn a_long_torque_free_maneuver_converges_through_the_interior_point_finish() {
+fn a_long_torque_free_maneuver_converges_to_the_known_peak() {
     let (mut v, _) = case(1, 7);
     v["solver"] = json!({ "starts": 1 });
     let solve = |v: &Value| {
@@ -588,24 +592,25 @@ fn a_long_torque_free_maneuver_converges_through_the_interior_point_finish() {
     );
     v["solver"]["interior_finish"] = json!(false);
     let without = solve(&v);
-    assert_ne!(
-        without.status,
-        SolveStatus::Converged,
-        "the SQP alone converged"
-    );
+    assert_eq!(without.status, SolveStatus::Converged);
+    let (a, b) = (r.plan.solution.objective, without.plan.solution.objective);
+    assert!((a / b - 1.0).abs() < 1e-6, "objectives {a} and {b}");
+    let peak = without.per_gyro_peak_nms();
+    assert!((peak / bound - 1.0).abs() < 1e-3, "{peak} against {bound}");
 }
 
 /// A long torque-free yaw (seed 1, case 276: 35° in 10936 s, 1.8 orbits,
-/// a full-tensor station) whose SQP stalls on the first mesh, where the
-/// collocation error (7.9e-4) dwarfs what is left to converge: there its
-/// peak is below the analytic torque-free bound, which conservation makes
-/// the exact minimum peak here (it is pinned by the end state), so that
-/// point is the coarse mesh's alone. The refinement goes on past the stall
+/// a full-tensor station) whose SQP stalls on the first mesh. The analytic
+/// torque-free bound is the exact minimum peak here (conservation pins it
+/// by the end state). Before the peak was bounded below by the momentum
+/// floor (docs/model.md §6) that stall had a collocation error of 7.9e-4
+/// and a peak below the bound, a point of the coarse mesh alone; with the
+/// bound its error is below 1e-4. The refinement goes on past the stall
 /// (docs/solver.md §10) to a mesh that meets the error tolerance, where
 /// the peak is the bound. One start without the interior-point finish, to
 /// keep the default run short (each stalled mesh ends sooner).
 #[test]
-fn a_stall_on_a_coarse_mesh_is_refined_to_the_known_peak() {
+fn a_stall_on_the_first_mesh_is_refined_to_the_known_peak() {
     let (mut v, _) = case(1, 276);
     v["solver"] = json!({ "starts": 1, "interior_finish": false });
     let p = Problem::from_json_str(Path::new("family-276.json"), &v.to_string()).unwrap();
@@ -613,9 +618,9 @@ fn a_stall_on_a_coarse_mesh_is_refined_to_the_known_peak() {
     let bound = r.bound_nms();
     let first = &r.mesh_history[0];
     assert_eq!(first.status, SolveStatus::Stalled);
-    assert!(first.max_error > 1e-4, "{}", first.max_error);
+    assert!(first.max_error < 1e-4, "{}", first.max_error);
     assert!(
-        first.peak_dense_nms / r.problem.cmg.k_min < bound * (1.0 - 1e-4),
+        first.peak_dense_nms / r.problem.cmg.k_min >= bound * (1.0 - 1e-3),
         "the first mesh's peak {} against the bound {bound}",
         first.peak_dense_nms / r.problem.cmg.k_min
     );
