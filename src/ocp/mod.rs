@@ -108,7 +108,7 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
     ocp.cones = cones(p, &units, limit);
     ocp.param_bounds = if p.objective.has_peak() {
         // p̄ bounds |h̄| at every state point, and is itself bounded below
-        // by the momentum floor less its margin (0 without a floor).
+        // by the momentum floor less its margin (0 when the floor is 0).
         let floor_nms = crate::analysis::bounds::momentum_floor(p).floor_nms;
         let lower = (1.0 - PEAK_FLOOR_MARGIN) * floor_nms / units.momentum_nms();
         Bounds {
