@@ -5,7 +5,9 @@
 //! half of the cases with gyros of `h0` around the analytic bound. Every
 //! case must end with a named status; `converged` only with a verified
 //! path and finite numbers; never a panic. The default run is 20 cases;
-//! the `--ignored` study is 300 and writes `results/family.md`.
+//! the `--ignored` study is 300 and writes `results/family.md`; the
+//! `--ignored` `mesh_converged` study re-solves a sample's minimum-peak
+//! cases on a tighter mesh.
 
 mod common;
 use common::root;
@@ -507,6 +509,49 @@ fn three_hundred_random_problems() {
     for (k, o) in &outcomes {
         assert!(o.status.is_ok(), "case {k} ({}): {:?}", o.label, o.status);
     }
+}
+
+/// Mesh convergence out of the shipped files: every minimum-peak case (no
+/// `h0`) among cases `0..n` whose default solve converges is re-solved
+/// with twice the node budget and half the error tolerance; the verified
+/// (dense) peaks must agree to 0.2 % and each solve's peak must hold
+/// between the nodes, as `tests/optimum.rs` asks of the problem files.
+/// `ZPM_FAMILY_SEED` (default 1) and `ZPM_FAMILY_CASES` (default 40) pick
+/// the sample.
+#[test]
+#[ignore = "a study of a few minutes; cargo test --release --test family -- --ignored mesh_converged"]
+fn random_problems_are_mesh_converged() {
+    let var = |k: &str| std::env::var(k).ok();
+    let seed: u64 = var("ZPM_FAMILY_SEED").map_or(STUDY_SEED, |v| v.parse().unwrap());
+    let n: usize = var("ZPM_FAMILY_CASES").map_or(40, |v| v.parse().unwrap());
+    let cases: Vec<usize> = (0..n)
+        .filter(|&k| case(seed, k).0["cmg"].get("h0_Nms").is_none())
+        .collect();
+    let rows = on_two_threads(&cases, |&k| {
+        let (v, label) = case(seed, k);
+        let p = Problem::from_json_str(Path::new("family.json"), &v.to_string()).unwrap();
+        let pair = common::default_and_tighter(p, |p| pipeline::run_on(p, None, false, 1).unwrap());
+        (k, label, pair)
+    });
+    let mut worst: f64 = 0.0;
+    for (k, label, pair) in &rows {
+        match pair {
+            Ok((default, tighter)) => {
+                let label = format!("case {k} ({label})");
+                let change = common::assert_mesh_converged(&label, default, tighter);
+                worst = worst.max(change);
+                let (a, b) = (default.peak_dense_nms(), tighter.peak_dense_nms());
+                println!("{label}: peak {a:.3} against {b:.3} N·m·s, change {change:.1e}");
+            }
+            Err(status) => println!("case {k} ({label}): default solve {status:?}, not compared"),
+        }
+    }
+    let compared = rows.iter().filter(|r| r.2.is_ok()).count();
+    println!(
+        "{compared} of {} minimum-peak cases compared, largest peak change {worst:.1e}",
+        rows.len()
+    );
+    assert!(compared > 0, "no case converged to compare");
 }
 
 /// Write case `k` of seed `seed` to `ZPM_FAMILY_DUMP` (a debugging aid).

@@ -16,25 +16,10 @@ use zpm::problem::Problem;
 /// are within 0.1 % of its optimised `p`.
 fn mesh_converged(name: &str) {
     let p = Problem::load(&root().join(format!("problems/{name}.json"))).unwrap();
-    let default = pipeline::run(p.clone(), None, false).unwrap();
-    assert_eq!(default.status, SolveStatus::Converged, "{name}");
-    let mut tight = p.clone();
-    tight.max_nodes *= 2;
-    tight.error_tolerance *= 0.5;
-    let tighter = pipeline::run(tight, None, false).unwrap();
-    assert!(
-        matches!(
-            tighter.status,
-            SolveStatus::Converged | SolveStatus::MeshBudget
-        ),
-        "{name}: {:?}",
-        tighter.status
-    );
-    let (a, b) = (default.peak_dense_nms(), tighter.peak_dense_nms());
-    assert!((a - b).abs() <= 2e-3 * b, "{name}: peak {a} against {b}");
-    for r in [&default, &tighter] {
-        assert!(pipeline::refine::peak_held(r), "{name}: the peak bulges");
-    }
+    let (default, tighter) =
+        common::default_and_tighter(p, |p| pipeline::run(p, None, false).unwrap())
+            .unwrap_or_else(|status| panic!("{name}: {status:?}"));
+    common::assert_mesh_converged(name, &default, &tighter);
 }
 
 #[test]
