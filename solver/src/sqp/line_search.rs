@@ -164,9 +164,12 @@ impl<P: Nlp> Sqp<'_, P> {
 
     /// Take the accepted point: log the iteration, keep the cones the
     /// subproblem held (exact curvature), move, re-evaluate, and damp:
-    /// a step the line search had to cut asks for more proximal weight, a
-    /// full step for less (asymmetric, so that it settles instead of
-    /// alternating between long and cut steps).
+    /// a step the line search had to cut to `α` asks for more proximal
+    /// weight, by `max(damping_increase, 1/α)`, a full step for less
+    /// (asymmetric, so that it settles instead of alternating between long
+    /// and cut steps). Why `1/α`: where the weight dominates the
+    /// subproblem's curvature (a flat valley) the step's length scales as
+    /// its inverse, so the next step is about as long as the one accepted.
     pub(crate) fn accept(&mut self, start: &Start, mut step: Subproblem, found: Found) -> Flow {
         step.qp_its += found.qp_its;
         if step.which == 1 && found.alpha < 1.0 {
@@ -201,7 +204,7 @@ impl<P: Nlp> Sqp<'_, P> {
         let s = self.settings;
         let noise_step = found.dphi.abs() <= 10.0 * self.qp_tol * found.phi0.abs().max(1.0);
         self.st.prox = if found.alpha < 0.5 && !noise_step {
-            (self.st.prox * s.damping_increase).clamp(1e-6, 1e3)
+            (self.st.prox * s.damping_increase.max(1.0 / found.alpha)).clamp(1e-6, 1e3)
         } else {
             (self.st.prox / s.damping_decrease).max(s.proximal)
         };

@@ -28,11 +28,13 @@ pub struct Settings {
     /// Smallest step length before the line search fails, in (0, 1).
     pub min_step: f64,
     /// Smallest diagonal added to the convexified Hessian (scaled
-    /// variables), in [0, 1e3]. It is multiplied by `damping_increase` after a step cut
-    /// below one half (capped at 1e3) and divided by `damping_decrease`
-    /// after a longer one, as in Levenberg–Marquardt.
+    /// variables), in [0, 1e3]. After a step cut to `α` below one half it
+    /// is multiplied by `max(damping_increase, 1/α)` (capped at 1e3) and
+    /// after a longer one divided by `damping_decrease`, as in
+    /// Levenberg–Marquardt.
     pub proximal: f64,
-    /// Factor (> 1) on the proximal weight after a cut step.
+    /// Least factor (> 1) on the proximal weight after a cut step (the
+    /// factor is `1/α` where that is larger).
     pub damping_increase: f64,
     /// Divisor (> 1) of the proximal weight after a long step.
     pub damping_decrease: f64,
