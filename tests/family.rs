@@ -610,14 +610,11 @@ fn a_stall_near_a_solution_is_finished_from_the_hand_overs_barrier() {
 /// A long torque-free roll (seed 1, case 7: 19° in 9409 s, 1.7 orbits, a
 /// near-degenerate station) whose peak |h| is pinned by the end state, so
 /// that the known minimum peak is the analytic torque-free bound itself and
-/// only the torque regulariser's flat valley is left to converge. Before
-/// the peak was bounded below by the momentum floor (docs/model.md §6) the
-/// SQP alone stalled there (stationarity ~1e-6 after 80 iterations) and
-/// the interior-point finish converged it. With the bound the SQP alone
-/// converges it too, to the same objective within 1e-7 but a peak 4.6e-4
-/// above the bound (the valley is that flat in the peak: the torque term
-/// makes up the difference); the finish's peak is the bound within 1e-5.
-/// One start, to keep the default run short.
+/// only the torque regulariser's flat valley is left to converge. With and
+/// without the interior-point finish it converges to the same objective;
+/// the valley is so flat in the peak that the SQP alone may end a little
+/// above the bound (the torque term makes up the difference), so its peak
+/// is held to 1e-3 of it. One start, to keep the default run short.
 #[test]
 fn a_long_torque_free_maneuver_converges_to_the_known_peak() {
     let (mut v, _) = case(1, 7);
@@ -647,10 +644,10 @@ fn a_long_torque_free_maneuver_converges_to_the_known_peak() {
 /// A long torque-free yaw (seed 1, case 276: 35° in 10936 s, 1.8 orbits,
 /// a full-tensor station) whose SQP stalls on the first mesh. The analytic
 /// torque-free bound is the exact minimum peak here (conservation pins it
-/// by the end state). Before the peak was bounded below by the momentum
-/// floor (docs/model.md §6) that stall had a collocation error of 7.9e-4
-/// and a peak below the bound, a point of the coarse mesh alone; with the
-/// bound its error is below 1e-4. The refinement goes on past the stall
+/// by the end state). With the peak bounded below by the momentum floor
+/// (docs/model.md §6) the stall is near the continuous optimum (error
+/// below 1e-4, peak at the bound), not a point of the coarse mesh alone.
+/// The refinement goes on past the stall
 /// (docs/solver.md §10) to a mesh that meets the error tolerance, where
 /// the peak is the bound. One start without the interior-point finish, to
 /// keep the default run short (each stalled mesh ends sooner).
