@@ -188,6 +188,19 @@ fn the_steering_leaves_the_fig5_basin() {
     // The refinement continued from the steered start.
     let chosen = r.starts.iter().find(|s| s.chosen).unwrap();
     assert_eq!(chosen.start, steered.start);
+    // The next round, within a lower limit, solves only the steered
+    // starts whose subproblems were not infeasible in this one.
+    let next = r.steering.get(1).expect("a second round");
+    assert!(next.limit_nms < round.limit_nms);
+    let kept: Vec<_> = round
+        .starts
+        .iter()
+        .filter(|s| s.status != SolveStatus::SubproblemInfeasible)
+        .map(|s| s.start)
+        .collect();
+    let solved: Vec<_> = next.starts.iter().map(|s| s.start).collect();
+    assert!(kept.len() < round.starts.len(), "{round:?}");
+    assert_eq!(solved, kept);
 }
 
 /// The refinement runs beside each steering round on two threads (of the

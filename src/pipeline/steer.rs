@@ -83,7 +83,8 @@ pub struct SteerRound {
     /// The steering limit (N·m·s).
     #[serde(rename = "limit_Nms")]
     pub limit_nms: f64,
-    /// Every steered start solved within it, in `solver.starts` order
+    /// Every steered start solved within it (not those an earlier round
+    /// found infeasible), in `solver.starts` order
     /// (`chosen`: the one released last; `mirror_of` an index in
     /// `solver.starts`).
     pub starts: Vec<StartRecord>,
@@ -230,7 +231,8 @@ pub struct Descent {
 /// the multi-start): where it ended ([`Descent`]), with `ahead`'s result for
 /// the best path if it ran beside the round that ended the steering by
 /// adopting nothing. Each
-/// round solves the [`steered`] starts of `list`. With `ahead` and two
+/// round solves the [`steered`] starts of `list` but those an earlier
+/// round found infeasible (`retire`). With `ahead` and two
 /// threads or more, each round runs it for the round's best path on one of
 /// the slots; where the steering ends otherwise (a last round that adopts,
 /// a spent budget), `None`, and the caller does that work after it. The
@@ -261,15 +263,19 @@ pub fn descend(
     let subset: Vec<Start> = index.iter().map(|&i| list[i]).collect();
     let mirror_of = starts::mirrors(p, mesh, &subset);
     let ahead = ahead.filter(|_| threads >= 2);
+    // The positions in `subset` still steered (see [`retire`]).
+    let mut live: Vec<usize> = (0..subset.len()).collect();
     for _ in 0..STEER_ROUNDS {
         let Some(peak) = best
             .plan
             .optimised_peak_nms()
             .filter(|_| best.status.sqp_converged() && settings.budget_spent().is_none())
+            .filter(|_| !live.is_empty())
         else {
             break;
         };
         let limit = limit_nms(p, peak);
+        let (subset, index, mirror_of) = live_sets(&live, (&subset, &index, &mirror_of));
         let screen = starts::screening(&mirror_of, subset.len(), threads);
         let stop = settings.interrupt.clone().unwrap_or_default().child();
         let (mut round, adopted, beside) = std::thread::scope(|scope| {
@@ -296,6 +302,7 @@ pub fn descend(
             });
             outcome.map(|(round, adopted)| (round, adopted, beside))
         })?;
+        live = retire(&live, &round.starts);
         let Some((j, r)) = adopted else {
             rounds.push(round);
             return Ok(Descent {
@@ -318,6 +325,41 @@ pub fn descend(
         rounds,
         ahead: None,
     })
+}
+
+/// `live` (positions in the steered starts) without those whose solve
+/// in the round just run (`records`, in `live`'s order) ended with an
+/// infeasible subproblem. Why: each later round's limit is lower, so its
+/// feasible set lies within this one's, where that start already found no
+/// feasible point; a heuristic, not a proof (the SQP's path differs with
+/// the limit), but on the shipped and probe files every such start
+/// solved again in a later round ended infeasible again, at a start's
+/// cost. A mirror image ends as its original does, so the two leave
+/// together.
+fn retire(live: &[usize], records: &[StartRecord]) -> Vec<usize> {
+    live.iter()
+        .zip(records)
+        .filter(|(_, r)| r.status != SolveStatus::SubproblemInfeasible)
+        .map(|(&j, _)| j)
+        .collect()
+}
+
+/// The steered starts at the positions `live` of `(subset, index,
+/// mirror_of)`, their mirror links renumbered within `live` (a mirror
+/// whose original is not live is solved itself).
+fn live_sets(
+    live: &[usize],
+    (subset, index, mirror_of): (&[Start], &[usize], &[Option<usize>]),
+) -> (Vec<Start>, Vec<usize>, Vec<Option<usize>>) {
+    let mirrors = live
+        .iter()
+        .map(|&j| mirror_of[j].and_then(|m| live.iter().position(|&l| l == m)))
+        .collect();
+    (
+        live.iter().map(|&j| subset[j]).collect(),
+        live.iter().map(|&j| index[j]).collect(),
+        mirrors,
+    )
 }
 
 /// One steering round within `limit` (N·m·s) below `best` on the slots of
@@ -416,6 +458,59 @@ pub fn time_s(rounds: &[SteerRound]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ocp::Sense;
+
+    fn record(guess: GuessKind, status: SolveStatus) -> StartRecord {
+        StartRecord {
+            start: Start {
+                guess,
+                sense: Sense::Direct,
+            },
+            status,
+            objective: 1.0,
+            peak_nodes_nms: 1.0,
+            peak_dense_nms: 1.0,
+            iterations: 1,
+            time_s: 0.0,
+            chosen: false,
+            mirror_of: None,
+        }
+    }
+
+    #[test]
+    fn only_the_starts_infeasible_within_a_limit_leave_the_later_rounds() {
+        let records = [
+            record(
+                GuessKind::SmoothEigenAxis,
+                SolveStatus::SubproblemInfeasible,
+            ),
+            record(GuessKind::ViaRoll, SolveStatus::Stalled),
+            record(GuessKind::ViaYaw, SolveStatus::Converged),
+        ];
+        assert_eq!(retire(&[0, 2, 5], &records), vec![2, 5]);
+        assert!(retire(&[], &[]).is_empty());
+    }
+
+    #[test]
+    fn live_sets_renumber_the_mirrors_within_the_live_starts() {
+        let start = |sense| Start {
+            guess: GuessKind::ViaPitch,
+            sense,
+        };
+        let subset = [
+            start(Sense::Direct),
+            start(Sense::Direct),
+            start(Sense::Reverse),
+            start(Sense::Reverse),
+        ];
+        let index = [3, 5, 7, 9];
+        let mirror_of = [None, None, Some(0), Some(1)];
+        let (s, i, m) = live_sets(&[1, 2, 3], (&subset, &index, &mirror_of));
+        assert_eq!(s, subset[1..].to_vec());
+        assert_eq!(i, vec![5, 7, 9]);
+        // Start 2's original (0) is not live: it is solved itself.
+        assert_eq!(m, vec![None, None, Some(0)]);
+    }
 
     #[test]
     fn the_limit_is_below_the_peak_and_within_the_own_limit() {
