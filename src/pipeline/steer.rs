@@ -329,13 +329,10 @@ pub fn descend(
 
 /// `live` (positions in the steered starts) without those whose solve
 /// in the round just run (`records`, in `live`'s order) ended with an
-/// infeasible subproblem. Why: each later round's limit is lower, so its
-/// feasible set lies within this one's, where that start already found no
-/// feasible point; a heuristic, not a proof (the SQP's path differs with
-/// the limit), but on the shipped and probe files every such start
-/// solved again in a later round ended infeasible again, at a start's
-/// cost. A mirror image ends as its original does, so the two leave
-/// together.
+/// infeasible subproblem. Why: a later round's lower limit has a feasible
+/// set within this one's, where that start found no feasible point (a
+/// heuristic: docs/solver.md §11a). A mirror image ends as its original
+/// does, so the two leave together.
 fn retire(live: &[usize], records: &[StartRecord]) -> Vec<usize> {
     live.iter()
         .zip(records)
