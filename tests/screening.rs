@@ -36,14 +36,56 @@ fn a_clearly_worse_basin_is_screened_out() {
     assert!(r.peak_dense_nms() < 1100.0, "{}", r.peak_dense_nms());
 }
 
-/// roll 90°: every start reaches the same optimum, so none is screened
+/// pitch 90°: every start reaches the same optimum, so none is screened
 /// out and each is converged to full tolerance.
 #[test]
 fn starts_within_the_margin_are_all_converged() {
-    let r = pipeline::run_on(first_mesh("roll90"), None, false, 2).unwrap();
+    let r = pipeline::run_on(first_mesh("pitch90"), None, false, 2).unwrap();
     assert!(r.starts.len() > 1);
     for s in &r.starts {
         assert!(s.status.sqp_converged(), "{s:?}");
+    }
+}
+
+/// roll 90°: the first start converges with its peak at the momentum
+/// floor, so the others are skipped; the answer is the one every start
+/// reaches when all are solved (`solver.starts` = 1 .. 4 give the same
+/// objective), and the same on one thread as on two.
+#[test]
+fn a_start_at_the_momentum_floor_settles_the_others() {
+    let two = pipeline::run_on(first_mesh("roll90"), None, false, 2).unwrap();
+    let floor = two.momentum_floor_nms();
+    assert!(floor > 0.0);
+    let first = &two.starts[0];
+    assert!(first.chosen && first.status.sqp_converged(), "{first:?}");
+    assert!(
+        (first.peak_nodes_nms / floor - 1.0).abs() <= 1e-3,
+        "{first:?}"
+    );
+    assert!(two.starts.len() > 1);
+    for s in &two.starts[1..] {
+        assert_eq!(s.status, SolveStatus::Skipped, "{s:?}");
+        assert!(s.objective.is_nan() && s.iterations == 0, "{s:?}");
+    }
+    let one = pipeline::run_on(first_mesh("roll90"), None, false, 1).unwrap();
+    assert_eq!(
+        one.plan.objective_si().to_bits(),
+        two.plan.objective_si().to_bits()
+    );
+    // Each other start solved on its own reaches the same objective.
+    let alone = first_mesh("roll90");
+    for (k, s) in two.starts.iter().enumerate().skip(1) {
+        let settings = ocp::settings(&alone, false);
+        let g = ocp::guess(&alone, &Units::of(&alone), s.start.guess, s.start.sense);
+        let r = pipeline::run_from(&alone, None, s.start.sense, g, &settings).unwrap();
+        assert!(r.status.sqp_converged(), "start {k}: {:?}", r.status);
+        let f = r.plan.objective_si();
+        assert!(
+            (f / first.objective - 1.0).abs() < 1e-6,
+            "start {k} ({:?}): {f} against {}",
+            s.start,
+            first.objective
+        );
     }
 }
 

@@ -320,11 +320,17 @@ fn gyros_below_the_momentum_floor_are_refused_by_conservation() {
         text.contains("within 0.1 % of the least any path can have"),
         "{text}"
     );
-    // Every start is the minimum-peak problem's, above the limit: none was
-    // a search within it.
+    // Every start solved is the minimum-peak problem's, above the limit:
+    // none was a search within it. The first reaches the floor, so the
+    // others are skipped (docs/solver.md §11).
     let starts = traj["solver"]["starts"].as_array().unwrap();
-    assert!(!starts.is_empty());
-    for st in starts {
+    assert!(starts.len() > 1);
+    for (i, st) in starts.iter().enumerate() {
+        if i > 0 {
+            assert_eq!(st["status"], "skipped", "{st}");
+            assert!(st["objective"].is_null(), "{st}");
+            continue;
+        }
         let peak = st["peak_nodes_Nms"].as_f64().unwrap_or(0.0);
         assert!(peak > 1740.0 * 1.2, "{st}");
     }

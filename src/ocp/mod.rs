@@ -18,7 +18,7 @@ pub use settings::{AUTO_PRESOLVE_SEGMENTS, NEWTON_KKT, settings};
 pub use units::Units;
 
 use crate::model;
-use crate::problem::Problem;
+use crate::problem::{ObjectiveKind, Problem};
 
 /// Node variable size: 9 states, 3 controls, 1 parameter (the peak `p̄`).
 pub const NZ: usize = 13;
@@ -63,6 +63,20 @@ pub fn momentum_limit_nms(p: &Problem) -> Option<f64> {
 /// 0.1 % is the margin within which a peak counts as at the floor, and
 /// as held ([`crate::pipeline::refine::PEAK_TOLERANCE`]).
 pub const PEAK_FLOOR_MARGIN: f64 = 1e-3;
+
+/// The least nondimensional objective of any path of `p` whose optimised
+/// peak holds its lower bound ([`PEAK_FLOOR_MARGIN`]): that bound for the
+/// peak-momentum objective (`p̄ + ε∫|ū|²`, whose second term is not
+/// negative), 0 for the others. Why: a start whose objective is near it
+/// is as good in its peak as any start can be
+/// ([`crate::pipeline::starts::settles`], [`crate::pipeline::screen`]).
+pub fn objective_floor(p: &Problem) -> f64 {
+    if p.objective != ObjectiveKind::PeakMomentum {
+        return 0.0;
+    }
+    let floor_nms = crate::analysis::bounds::momentum_floor(p).floor_nms;
+    ((1.0 - PEAK_FLOOR_MARGIN) * floor_nms / Units::of(p).momentum_nms()).max(0.0)
+}
 
 /// Build the ZPM optimal control problem of a validated problem, on the
 /// problem's mesh or on `mesh` when given, toward the problem's final

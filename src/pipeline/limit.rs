@@ -74,8 +74,14 @@ pub enum LimitOutcome {
 /// the limit by more than [`ABOVE_LIMIT`]: then no path exists.
 pub fn below_floor(p: &Problem) -> Option<(f64, f64)> {
     let limit = ocp::momentum_limit_nms(p)?;
+    floor_above(p, limit).map(|floor| (limit, floor))
+}
+
+/// The momentum floor of `p` (N·m·s) when it exceeds `limit_nms` (N·m·s)
+/// by more than [`ABOVE_LIMIT`]: then no path exists within that limit.
+pub fn floor_above(p: &Problem, limit_nms: f64) -> Option<f64> {
     let floor = bounds::momentum_floor(p).floor_nms;
-    (floor > limit * (1.0 + ABOVE_LIMIT)).then_some((limit, floor))
+    (floor > limit_nms * (1.0 + ABOVE_LIMIT)).then_some(floor)
 }
 
 /// The answer of `p` when its limit is below the momentum floor (the limit

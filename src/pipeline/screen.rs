@@ -6,7 +6,7 @@
 //! 83 % above the lower one) spends most of its iterations converging an
 //! optimum that cannot be kept.
 //!
-//! The decision waits until every start has reported (or ended), so it
+//! The decision is the one every start's report (or end) gives, so it
 //! depends on the starts' values, never on the threads' timing: the
 //! outcome is deterministic. Meanwhile a start at its checkpoint goes on
 //! past it while no start waits for a slot (told to stop, it goes back to
@@ -14,6 +14,11 @@
 //! SQP clock stops), and slots go to the lowest-numbered start waiting for
 //! one; a start not yet at its checkpoint is running or next in line for
 //! a slot, so every start is eventually decided.
+//!
+//! A start whose objective is close enough to the least any start can
+//! report (the objective's floor, [`crate::ocp::objective_floor`]) goes
+//! on at once: no report can put it outside the margin, so waiting could
+//! not change its decision.
 
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
@@ -51,6 +56,8 @@ pub struct Screen {
     state: Mutex<State>,
     changed: Condvar,
     slots: usize,
+    /// The least objective any start can report (0 when none is known).
+    floor: f64,
 }
 
 struct State {
@@ -64,6 +71,12 @@ struct State {
 impl Screen {
     /// The screening of `starts` starts run on `slots` threads at a time.
     pub fn new(starts: usize, slots: usize) -> Arc<Self> {
+        Self::above(starts, slots, 0.0)
+    }
+
+    /// [`Screen::new`] for starts whose objectives are at least `floor`
+    /// (the reports' units; 0 when none is known).
+    pub fn above(starts: usize, slots: usize, floor: f64) -> Arc<Self> {
         Arc::new(Self {
             state: Mutex::new(State {
                 reports: vec![Report::Pending; starts],
@@ -72,6 +85,7 @@ impl Screen {
             }),
             changed: Condvar::new(),
             slots: slots.max(1),
+            floor: if floor.is_finite() { floor } else { 0.0 },
         })
     }
 
@@ -148,7 +162,8 @@ impl Screen {
     }
 
     /// The decision for start `i`, which reported `objective`: made once
-    /// every start has reported. Before that, `None` while the start may go
+    /// every start has reported, or at once where no report could change
+    /// it ([`surely_within`]). Before that, `None` while the start may go
     /// on past its checkpoint (not `wait`, and no start waits for a slot);
     /// otherwise it gives its slot back, waits for the decision and takes a
     /// slot again. Why go on: a start that would wait leaves its core idle
@@ -157,6 +172,9 @@ impl Screen {
     /// same.
     fn decide(&self, i: usize, objective: f64, wait: bool) -> Option<bool> {
         self.report(i, Some(objective));
+        if surely_within(objective, self.floor) {
+            return Some(true);
+        }
         {
             let st = self.lock();
             if !st.reports.contains(&Report::Pending) {
@@ -197,6 +215,15 @@ fn lowest(reports: &[Report]) -> f64 {
 /// when there is no lowest).
 fn within_margin(objective: f64, lowest: f64) -> bool {
     !lowest.is_finite() || objective <= lowest + SCREEN_MARGIN * lowest.abs()
+}
+
+/// Whether `objective` is within [`SCREEN_MARGIN`] of any report when
+/// every report is at least `floor` (positive): at most half the margin
+/// above it, so a report may even fall below the floor by about 8 % (a
+/// checkpoint's iterate need not hold the peak's bound exactly) and the
+/// decision is still the same.
+fn surely_within(objective: f64, floor: f64) -> bool {
+    floor > 0.0 && objective <= (1.0 + SCREEN_MARGIN / 2.0) * floor
 }
 
 /// A start's hold on its slot and its report: on drop (the solve ended,
@@ -248,6 +275,23 @@ mod tests {
         // A negative lowest objective: the margin is on its magnitude.
         assert!(within_margin(inside - 2.0, -1.0));
         assert!(!within_margin(outside - 2.0, -1.0));
+    }
+
+    #[test]
+    fn a_start_near_the_floor_goes_on_without_waiting() {
+        let floor = 10.0;
+        let screen = Screen::above(3, 1, floor);
+        let _h0 = Hold::take(&screen, 0);
+        // Two starts have not reported, and a third would wait for the
+        // slot: near the floor the decision is made at once ...
+        let edge = (1.0 + SCREEN_MARGIN / 2.0) * floor;
+        assert_eq!(screen.decide(0, edge, true), Some(true));
+        // ... and it is the one the reports would give, down to 8 % below
+        // the floor.
+        assert!(within_margin(edge, 0.917 * floor));
+        assert!(surely_within((1.0 + SCREEN_MARGIN / 2.0) * floor, floor));
+        assert!(!surely_within((1.0 + 0.6 * SCREEN_MARGIN) * floor, floor));
+        assert!(!surely_within(1.0, 0.0));
     }
 
     #[test]

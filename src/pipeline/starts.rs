@@ -7,9 +7,12 @@
 //! ([`mirror`](crate::pipeline::mirror)) is not solved: its run would be
 //! the image of that start's, with the same objective and peak; and a
 //! start clearly above the others part-way is stopped there
-//! ([`screen`](crate::pipeline::screen)).
+//! ([`screen`](crate::pipeline::screen)). Once the first start's path has
+//! its peak at the momentum floor, the others are not solved to their end
+//! ([`settles`]).
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
 use zpm_solver::{Checkpoint, Mesh, Settings, SolverError};
@@ -50,14 +53,23 @@ pub struct StartRecord {
 }
 
 impl StartRecord {
+    /// The record of start `start`'s solve `r`; a skipped start's has no
+    /// objective, peaks or iterations (`NaN`, written `null`, and 0): it
+    /// was stopped wherever it had got to.
     fn of(start: Start, r: &Solve) -> Self {
+        let skipped = r.status == SolveStatus::Skipped;
+        let value = |v: f64| if skipped { f64::NAN } else { v };
         Self {
             start,
             status: r.status,
-            objective: r.plan.objective_si(),
-            peak_nodes_nms: r.plan.peak_nodes_nms(),
-            peak_dense_nms: r.peak_dense_nms(),
-            iterations: r.plan.solution.iterations,
+            objective: value(r.plan.objective_si()),
+            peak_nodes_nms: value(r.plan.peak_nodes_nms()),
+            peak_dense_nms: value(r.peak_dense_nms()),
+            iterations: if skipped {
+                0
+            } else {
+                r.plan.solution.iterations
+            },
             time_s: r.time_s,
             chosen: false,
             mirror_of: None,
@@ -122,7 +134,8 @@ fn solve_start(
 
 /// Solve every start on `mesh` but the mirror images `mirror_of` names,
 /// on up to `threads` threads, screened ([`screen`](crate::pipeline::screen)):
-/// a start far above another at the screening tolerance stops there.
+/// a start far above another at the screening tolerance stops there; when
+/// the first start [`settles`] the multi-start, the others are `skipped`.
 /// Each start's KKT residual must halve within `settings.stall_window`
 /// iterations, [`START_STALL_WINDOW`] when that is unset.
 /// Each solve and each screening decision is deterministic, so the
@@ -139,8 +152,33 @@ pub fn solve_all(
     settings: &Settings,
     threads: usize,
 ) -> Result<Vec<Solve>, SolverError> {
-    let screen = screening(mirror_of, starts.len(), threads);
-    solve_all_on(&screen, p, mesh, starts, mirror_of, settings)
+    let screen = screening(p, mirror_of, starts.len(), threads);
+    solve_all_on(&screen, p, mesh, starts, mirror_of, settings, true)
+}
+
+/// The objective (SI) a start that [`settles`] the multi-start may carry
+/// above the momentum floor, as a share of it. Why a bound: no start's
+/// objective is below `1 − PEAK_FLOOR_MARGIN` times the floor, so the
+/// other starts could lower the objective by at most this share and that
+/// margin.
+pub const SETTLE_SHARE: f64 = 1e-2;
+
+/// Whether `first`, the first start's solve of `p`, settles the
+/// multi-start: the objective is the peak momentum (its torque term a
+/// regulariser), the momentum floor is positive, the SQP converged, the
+/// optimised peak is within [`refine::PEAK_TOLERANCE`] of the floor and the
+/// objective within [`SETTLE_SHARE`] of it. Why: no path has a peak below
+/// the floor, so the other starts could lower only the torque regulariser
+/// (docs/solver.md §11).
+pub fn settles(p: &Problem, first: &Solve) -> bool {
+    if ocp::objective_floor(p) <= 0.0 || !first.status.sqp_converged() {
+        return false;
+    }
+    let floor_nms = crate::analysis::bounds::momentum_floor(p).floor_nms;
+    first.plan.optimised_peak_nms().is_some_and(|peak| {
+        peak <= floor_nms * (1.0 + refine::PEAK_TOLERANCE)
+            && first.plan.objective_si() <= floor_nms * (1.0 + SETTLE_SHARE)
+    })
 }
 
 /// The starts of `0..n` that are solved: all but the mirror images.
@@ -150,18 +188,30 @@ fn solved_starts(mirror_of: &[Option<usize>], n: usize) -> Vec<usize> {
         .collect()
 }
 
-/// The screening of `n` starts but the mirror images `mirror_of` names, on
-/// `threads` slots, for [`solve_all_on`] (a caller may
-/// [`Screen::reserve`] a slot of it for other work).
-pub fn screening(mirror_of: &[Option<usize>], n: usize, threads: usize) -> Arc<Screen> {
-    Screen::new(solved_starts(mirror_of, n).len(), threads)
+/// The screening of `n` starts of `p` but the mirror images `mirror_of`
+/// names, on `threads` slots, for [`solve_all_on`] (a caller may
+/// [`Screen::reserve`] a slot of it for other work), with `p`'s
+/// objective floor ([`ocp::objective_floor`]).
+pub fn screening(
+    p: &Problem,
+    mirror_of: &[Option<usize>],
+    n: usize,
+    threads: usize,
+) -> Arc<Screen> {
+    Screen::above(
+        solved_starts(mirror_of, n).len(),
+        threads,
+        ocp::objective_floor(p),
+    )
 }
 
 /// [`solve_all`] on the slots of `screen` (from [`screening`] of the same
-/// starts).
+/// starts); with `settle`, the first solved start may settle the others
+/// ([`settles`]).
 ///
 /// # Errors
-/// The first [`SolverError`] of any start.
+/// The first [`SolverError`] of any start (of the first alone when it
+/// settles the others).
 pub fn solve_all_on(
     screen: &Arc<Screen>,
     p: &Problem,
@@ -169,6 +219,7 @@ pub fn solve_all_on(
     starts: &[Start],
     mirror_of: &[Option<usize>],
     settings: &Settings,
+    settle: bool,
 ) -> Result<Vec<Solve>, SolverError> {
     let settings = &Settings {
         stall_window: settings.stall_window.or(Some(START_STALL_WINDOW)),
@@ -176,21 +227,39 @@ pub fn solve_all_on(
     };
     // The screening numbers the solved starts 0, 1, … in start order.
     let solved = solved_starts(mirror_of, starts.len());
-    let results: Vec<Result<Solve, SolverError>> = std::thread::scope(|scope| {
+    let settle = settle && solved.len() > 1 && ocp::objective_floor(p) > 0.0;
+    // The later starts stop once the first settles them; the outcome
+    // depends on the first start's solve alone, never on the timing.
+    let settled = &AtomicBool::new(false);
+    let rest = settings.interrupt.clone().unwrap_or_default().child();
+    let later = &Settings {
+        interrupt: Some(rest.clone()),
+        ..settings.clone()
+    };
+    let rest = &rest;
+    let results: Vec<Option<Result<Solve, SolverError>>> = std::thread::scope(|scope| {
         let handles: Vec<_> = solved
             .iter()
             .enumerate()
             .map(|(k, &i)| {
                 scope.spawn(move || {
                     let _hold = Hold::take(screen, k);
-                    let r = solve_start(p, mesh, starts[i], settings, screen.checkpoint(k));
+                    if k > 0 && settled.load(Ordering::SeqCst) {
+                        return None;
+                    }
+                    let own = if settle && k > 0 { later } else { settings };
+                    let r = solve_start(p, mesh, starts[i], own, screen.checkpoint(k));
+                    if settle && k == 0 && r.as_ref().is_ok_and(|r| settles(p, r)) {
+                        settled.store(true, Ordering::SeqCst);
+                        rest.raise();
+                    }
                     let objective = r
                         .as_ref()
                         .ok()
                         .filter(|r| r.status.sqp_converged())
                         .map(|r| r.plan.solution.objective);
                     screen.report(k, objective);
-                    r
+                    Some(r)
                 })
             })
             .collect();
@@ -202,6 +271,20 @@ pub fn solve_all_on(
             })
             .collect()
     });
+    let results = if settled.load(Ordering::SeqCst) {
+        skip_later(results)?
+    } else {
+        results
+            .into_iter()
+            .map(|r| {
+                r.unwrap_or_else(|| {
+                    Err(SolverError::InvalidProblem {
+                        what: "a start was skipped unsettled".into(),
+                    })
+                })
+            })
+            .collect()
+    };
     // The solved starts' results in start order, the mirrors between them.
     let mut results = results.into_iter();
     let mut solves: Vec<Solve> = Vec::with_capacity(starts.len());
@@ -224,6 +307,40 @@ pub fn solve_all_on(
     Ok(solves)
 }
 
+/// The results of a settled multi-start ([`settles`]): the first start's
+/// solve, then the others `skipped` (a copy of the first's where a start
+/// never ran), each with the time it ran.
+///
+/// # Errors
+/// The first start's [`SolverError`].
+fn skip_later(
+    results: Vec<Option<Result<Solve, SolverError>>>,
+) -> Result<Vec<Result<Solve, SolverError>>, SolverError> {
+    let mut results = results.into_iter();
+    let first = results
+        .next()
+        .flatten()
+        .ok_or_else(|| SolverError::InvalidProblem {
+            what: "the settling start was not solved".into(),
+        })??;
+    let skipped = |r: Option<Result<Solve, SolverError>>| {
+        let (base, time_s) = match r {
+            Some(Ok(r)) => {
+                let t = r.time_s;
+                (r, t)
+            }
+            _ => (first.clone(), 0.0),
+        };
+        Ok(Solve {
+            status: SolveStatus::Skipped,
+            time_s,
+            ..base
+        })
+    };
+    let rest: Vec<_> = results.map(skipped).collect();
+    Ok(std::iter::once(Ok(first)).chain(rest).collect())
+}
+
 /// Objectives within this relative amount are the same optimum: the
 /// earlier start is kept (the SQP's tolerance leaves this much noise).
 pub const SAME_OPTIMUM: f64 = 1e-6;
@@ -237,7 +354,7 @@ pub const START_STALL_WINDOW: usize = 50;
 /// converged (the earliest of those within [`SAME_OPTIMUM`] of it); else
 /// the lowest objective among the flyable paths (verified by propagation,
 /// the peak held: a stall can still end on a better path than another);
-/// else the first not screened out (a screened-out start was stopped for
+/// else the first neither screened out nor skipped (such a start was stopped for
 /// another's sake, so the other's outcome is the solve's), else the first.
 pub fn best(solves: &[Solve]) -> usize {
     let converged = || {
@@ -251,7 +368,7 @@ pub fn best(solves: &[Solve]) -> usize {
         .min_by(f64::total_cmp)
     else {
         let flyable = solves.iter().enumerate().filter(|(_, r)| {
-            r.status != SolveStatus::ScreenedOut
+            !matches!(r.status, SolveStatus::ScreenedOut | SolveStatus::Skipped)
                 && refine::flies(r)
                 && r.plan.objective_si().is_finite()
         });
@@ -262,7 +379,7 @@ pub fn best(solves: &[Solve]) -> usize {
         }
         return solves
             .iter()
-            .position(|r| r.status != SolveStatus::ScreenedOut)
+            .position(|r| !matches!(r.status, SolveStatus::ScreenedOut | SolveStatus::Skipped))
             .unwrap_or(0);
     };
     let close = SAME_OPTIMUM * lowest.abs().max(f64::MIN_POSITIVE);

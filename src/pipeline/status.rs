@@ -43,6 +43,12 @@ pub enum SolveStatus {
     /// ([`crate::pipeline::screen`]). Never the status of a whole solve
     /// (the start that beat it gives the solve its outcome).
     ScreenedOut,
+    /// A start of the multi-start whose result is not used, whether or not
+    /// it finished: the first start's converged path has its peak at the
+    /// momentum floor, which no path can go below
+    /// ([`crate::pipeline::starts::settles`]). Never the status of a whole
+    /// solve.
+    Skipped,
 }
 
 impl SolveStatus {
@@ -87,6 +93,7 @@ impl SolveStatus {
             SolveStatus::TimeLimit => "time-limit",
             SolveStatus::Interrupted => "interrupted",
             SolveStatus::ScreenedOut => "screened-out",
+            SolveStatus::Skipped => "skipped",
         }
     }
 

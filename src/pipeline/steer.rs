@@ -275,8 +275,12 @@ pub fn descend(
             break;
         };
         let limit = limit_nms(p, peak);
+        // No path exists within a limit below the floor (a proof).
+        if crate::pipeline::limit::floor_above(p, limit).is_some() {
+            break;
+        }
         let (subset, index, mirror_of) = live_sets(&live, (&subset, &index, &mirror_of));
-        let screen = starts::screening(&mirror_of, subset.len(), threads);
+        let screen = starts::screening(p, &mirror_of, subset.len(), threads);
         let stop = settings.interrupt.clone().unwrap_or_default().child();
         let (mut round, adopted, beside) = std::thread::scope(|scope| {
             let beside = ahead.map(|f| {
@@ -381,6 +385,7 @@ fn round(
         subset,
         mirror_of,
         &steered_settings(settings),
+        false,
     )?;
     let order = release_order(&solves, best.plan.objective_si());
     let mut time_s: f64 = solves.iter().map(|r| r.time_s).sum();

@@ -525,7 +525,8 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
          refined marked *; `= mirror of k`: the mirror image of start k, not solved, its \
          outcome start k's by symmetry, docs/solver.md §11; `(screened)`: stopped at the \
          screening tolerance, its objective there more than {margin:.0} % above the lowest start's, \
-         docs/solver.md §11; `steered within L`: a steering round within |h| ≤ L N·m·s, \
+         docs/solver.md §11; `skipped`: its result not used, the first start's peak being at \
+         the momentum floor, docs/solver.md §11; `steered within L`: a steering round within |h| ≤ L N·m·s, \
          the objective of its best start and of that start's release, or `none` when no steered \
          start converged, docs/solver.md §11a); `meshes` the refinement's \
          meshes; `p` the optimised peak. The last \
@@ -541,6 +542,9 @@ fn optima_section(audit_rows: &[AuditRow], convergence: &[StudyRow]) -> String {
             .starts
             .iter()
             .map(|st| {
+                if st.status == crate::pipeline::SolveStatus::Skipped {
+                    return format!("{} skipped", start_label(st));
+                }
                 format!(
                     "{}{} {:.1}{}",
                     if st.chosen { "*" } else { "" },

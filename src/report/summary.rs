@@ -340,6 +340,9 @@ fn starts_lines(r: &Solve) -> String {
         for (i, st) in r.starts.iter().enumerate() {
             let how = match st.mirror_of {
                 Some(m) => format!("mirror image of start {}, not solved", m + 1),
+                None if st.status == SolveStatus::Skipped => {
+                    "not used: start 1's peak is at the momentum floor".to_string()
+                }
                 None if st.status == SolveStatus::ScreenedOut => format!(
                     "{} iterations, stopped at the screening tolerance {:.0e}: more than {:.0} % above the lowest start",
                     st.iterations,
@@ -348,15 +351,21 @@ fn starts_lines(r: &Solve) -> String {
                 ),
                 None => format!("{} iterations", st.iterations),
             };
+            let values = if st.status == SolveStatus::Skipped {
+                String::new()
+            } else {
+                format!(
+                    ", objective {:.6}, peak {:.3} N·m·s (nodes)",
+                    st.objective, st.peak_nodes_nms
+                )
+            };
             let _ = writeln!(
                 t,
-                "  start {:<2}            {:?} {:?}: {}, objective {:.6}, peak {:.3} N·m·s (nodes), {how}{}",
+                "  start {:<2}            {:?} {:?}: {}{values}, {how}{}",
                 i + 1,
                 st.start.guess,
                 st.start.sense,
                 st.status,
-                st.objective,
-                st.peak_nodes_nms,
                 if st.chosen { "  ← refined" } else { "" }
             );
         }
