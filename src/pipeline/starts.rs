@@ -354,8 +354,8 @@ pub const START_STALL_WINDOW: usize = 50;
 /// converged (the earliest of those within [`SAME_OPTIMUM`] of it); else
 /// the lowest objective among the flyable paths (verified by propagation,
 /// the peak held: a stall can still end on a better path than another);
-/// else the first neither screened out nor skipped (such a start was stopped for
-/// another's sake, so the other's outcome is the solve's), else the first.
+/// else the first not stopped for another start's sake
+/// ([`SolveStatus::stopped_for_another`]), else the first.
 pub fn best(solves: &[Solve]) -> usize {
     let converged = || {
         solves
@@ -368,9 +368,7 @@ pub fn best(solves: &[Solve]) -> usize {
         .min_by(f64::total_cmp)
     else {
         let flyable = solves.iter().enumerate().filter(|(_, r)| {
-            !matches!(r.status, SolveStatus::ScreenedOut | SolveStatus::Skipped)
-                && refine::flies(r)
-                && r.plan.objective_si().is_finite()
+            !r.status.stopped_for_another() && refine::flies(r) && r.plan.objective_si().is_finite()
         });
         if let Some((i, _)) =
             flyable.min_by(|a, b| a.1.plan.objective_si().total_cmp(&b.1.plan.objective_si()))
@@ -379,7 +377,7 @@ pub fn best(solves: &[Solve]) -> usize {
         }
         return solves
             .iter()
-            .position(|r| !matches!(r.status, SolveStatus::ScreenedOut | SolveStatus::Skipped))
+            .position(|r| !r.status.stopped_for_another())
             .unwrap_or(0);
     };
     let close = SAME_OPTIMUM * lowest.abs().max(f64::MIN_POSITIVE);

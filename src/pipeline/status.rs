@@ -105,6 +105,12 @@ impl SolveStatus {
         )
     }
 
+    /// Whether a start of the multi-start was stopped for another start's
+    /// sake (`screened-out`, `skipped`): the other's outcome is the solve's.
+    pub fn stopped_for_another(self) -> bool {
+        matches!(self, SolveStatus::ScreenedOut | SolveStatus::Skipped)
+    }
+
     /// Whether the path is a verified optimum: of the problem, or (for a
     /// peak above the limit) of its minimum peak without the limit.
     pub fn optimum_verified(self) -> bool {
