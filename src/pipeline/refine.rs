@@ -69,12 +69,30 @@ fn solve_mesh(
     guess: zpm_solver::Guess,
     settings: &Settings,
 ) -> Result<Solve, SolverError> {
-    let mut r = run_from(p, Some(mesh.clone()), start.sense, guess, settings)?;
+    let r = run_from(p, Some(mesh.clone()), start.sense, guess, settings)?;
+    restarted(p, &mesh, start, r, settings)
+}
+
+/// [`solve_mesh`]'s restarts of its first solve `r`. A spent budget ends
+/// them: the solve keeps its own point, residuals and log, with the
+/// budget's status. Why: a restart would stop before its first iteration
+/// and report no residuals (zeros) for the whole solve.
+fn restarted(
+    p: &Problem,
+    mesh: &zpm_solver::Mesh,
+    start: Start,
+    mut r: Solve,
+    settings: &Settings,
+) -> Result<Solve, SolverError> {
     for _ in 0..MESH_RESTARTS {
         let cut = matches!(
             r.status,
             SolveStatus::IterationLimit | SolveStatus::Stalled | SolveStatus::LineSearchFailed
         );
+        if let Some(spent) = settings.budget_spent().filter(|_| cut) {
+            r.status = SolveStatus::of_sqp(spent);
+            break;
+        }
         let Some(again) = r.plan.solution.as_guess().filter(|_| cut) else {
             break;
         };
@@ -327,5 +345,46 @@ impl PresolveStage {
             time_s: p.time_s,
             used: p.used,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ocp::{GuessKind, Sense, Units};
+    use zpm_solver::Interrupt;
+
+    /// A cut mesh solve is not restarted once the budget is spent: it keeps
+    /// its own residuals, iterations and log, with the budget's status.
+    #[test]
+    fn a_spent_budget_ends_the_restarts_with_the_solves_own_residuals() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/yaw90.json");
+        let p = Problem::load(&path).expect("a shipped problem");
+        let start = Start {
+            guess: GuessKind::LinearMrp,
+            sense: Sense::Direct,
+        };
+        let interrupt = Interrupt::new();
+        let settings = Settings {
+            max_iterations: 2,
+            interior_finish: None,
+            interrupt: Some(interrupt.clone()),
+            ..crate::ocp::settings(&p, false)
+        };
+        let guess = ocp::guess(&p, &Units::of(&p), start.guess, start.sense);
+        let first = run_from(&p, None, start.sense, guess, &settings).expect("a set-up");
+        assert_eq!(first.status, SolveStatus::IterationLimit);
+        let own = first.plan.solution.residuals;
+        assert!(
+            own.max() > 0.0,
+            "two iterations from a guess leave a residual"
+        );
+        let mesh = first.plan.zocp.mesh.clone();
+        interrupt.raise();
+        let r = restarted(&p, &mesh, start, first, &settings).expect("no new set-up");
+        assert_eq!(r.status, SolveStatus::Interrupted);
+        assert_eq!(r.plan.solution.residuals.max(), own.max());
+        assert_eq!(r.plan.solution.iterations, 2);
+        assert!(r.plan.solution.qp_iterations > 0);
     }
 }
