@@ -89,11 +89,14 @@ fn restarted(
             r.status,
             SolveStatus::IterationLimit | SolveStatus::Stalled | SolveStatus::LineSearchFailed
         );
-        if let Some(spent) = settings.budget_spent().filter(|_| cut) {
+        if !cut {
+            break;
+        }
+        if let Some(spent) = settings.budget_spent() {
             r.status = SolveStatus::of_sqp(spent);
             break;
         }
-        let Some(again) = r.plan.solution.as_guess().filter(|_| cut) else {
+        let Some(again) = r.plan.solution.as_guess() else {
             break;
         };
         let (spent, its) = (r.time_s, r.plan.solution.iterations);
