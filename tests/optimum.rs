@@ -53,6 +53,26 @@ fn roll180_gg_reaches_the_lower_basin() {
     );
 }
 
+/// A 42° gravity-gradient roll of a prolate station over 9876 s
+/// (`bench/peer/probes/roll42_prolate_gg.json`, a random family case) on a
+/// fixed 80-node mesh from the smooth start alone: the SQP stops without
+/// converging and the interior-point finish converges it. With the
+/// factorisation's dual regularisation at 1e-9 the rounding of the
+/// eliminated equality rows hid the inertia of every minimum, the
+/// finish's steps stayed shifted by about 1e-3 and the solve ended
+/// `stalled` (docs/solver.md §6a).
+#[test]
+fn the_finish_converges_a_long_gravity_gradient_roll() {
+    let mut p = Problem::load(&root().join("bench/peer/probes/roll42_prolate_gg.json")).unwrap();
+    p.nodes_per_segment = vec![10; 8];
+    p.refine = false;
+    p.starts = 1;
+    p.solver.steer = false;
+    let r = pipeline::run(p, None, false).unwrap();
+    let s = &r.plan.solution;
+    assert_eq!(s.status, zpm_solver::Status::Converged, "{:?}", s.residuals);
+}
+
 /// The early turn is at the target attitude from half the time on, the
 /// late turn at the initial attitude until then, and both end at the
 /// target; each holds the LVLH frame (rate about the orbit normal only,

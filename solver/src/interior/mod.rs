@@ -84,9 +84,17 @@ const SHIFT_INCREASE: f64 = 8.0;
 const SHIFT_DECREASE: f64 = 1.0 / 3.0;
 const SHIFT_MIN: f64 = 1e-20;
 const SHIFT_MAX: f64 = 1e10;
-/// Dual regularisation of the equality rows in the factorisation (refined
-/// away).
-const EPS_DUAL: f64 = 1e-9;
+/// Dual regularisation `ε` of the equality rows in the factorisation
+/// (refined away). Eliminating such a row before its columns adds
+/// `J_EᵀJ_E/ε` to them, so rounding blurs the primal pivots by about
+/// `u ‖J_E‖²/ε` (`u` the unit roundoff): at 1e-9 that was 1e-3 on the
+/// 220-node long gravity-gradient roll of docs/solver.md §6a, far above
+/// the reduced Hessian's smallest eigenvalues (1e-6), and the sign test
+/// rejected every unshifted matrix of a true minimum; at 1e-7 it passes
+/// them.
+const EPS_DUAL: f64 = 1e-7;
+/// Dual regularisation of the inequality items' rows (refined away).
+const EPS_ITEMS: f64 = 1e-9;
 /// Augmented-Lagrangian weight `ρ`: its factor, the tries per step before
 /// a shift, the largest (beyond it `ρ J_EᵀJ_E` swamps the rest in
 /// rounding).
@@ -625,7 +633,7 @@ impl<'a, P: Nlp> Finisher<'a, P> {
             self.layout.pattern.fill(&trip, &mut self.stored);
             let mut reg = self.stored.clone();
             for r in 0..m_eq + forms.row.len() {
-                reg[self.layout.diagonal[n + r]] -= EPS_DUAL;
+                reg[self.layout.diagonal[n + r]] -= if r < m_eq { EPS_DUAL } else { EPS_ITEMS };
             }
             self.factor.update_values(&positions, &reg);
             let minimum = self.factor.refactor().is_ok()
