@@ -85,13 +85,10 @@ const SHIFT_DECREASE: f64 = 1.0 / 3.0;
 const SHIFT_MIN: f64 = 1e-20;
 const SHIFT_MAX: f64 = 1e10;
 /// Dual regularisation `ε` of the equality rows in the factorisation
-/// (refined away). Eliminating such a row before its columns adds
-/// `J_EᵀJ_E/ε` to them, so rounding blurs the primal pivots by about
-/// `u ‖J_E‖²/ε` (`u` the unit roundoff): at 1e-9 that was 1e-3 on the
-/// 220-node long gravity-gradient roll of docs/solver.md §6a, far above
-/// the reduced Hessian's smallest eigenvalues (1e-6), and the sign test
-/// rejected every unshifted matrix of a true minimum; at 1e-7 it passes
-/// them.
+/// (refined away). Not smaller: eliminating such a row adds `J_EᵀJ_E/ε`
+/// to its columns, whose rounding (about `u ‖J_E‖²/ε`) must stay below a
+/// minimum's smallest reduced curvature for the sign test to see it
+/// (docs/solver.md §6a).
 const EPS_DUAL: f64 = 1e-7;
 /// Dual regularisation of the inequality items' rows (refined away).
 const EPS_ITEMS: f64 = 1e-9;
