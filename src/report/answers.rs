@@ -38,13 +38,18 @@ pub struct AnswerRow {
     pub ipopt_s: Option<IpoptTimes>,
 }
 
-/// IPOPT's hot solve times of one problem's final mesh (s).
+/// IPOPT's hot solves of one problem's final mesh: times (s) and where
+/// the cold start ended.
 #[derive(Debug, Clone, Copy)]
 pub struct IpoptTimes {
     /// From zpm's solution (a warm start: IPOPT only confirms it).
     pub from_ours_s: f64,
     /// From the linear-MRP interpolation (a cold start, as ours is).
     pub from_linear_s: f64,
+    /// The cold start's objective relative to ours, `(IPOPT − ours)/|ours|`
+    /// (dimensionless), if both are known. Why: a cold time that ends in
+    /// a higher optimum is the time to another answer, not to ours.
+    pub linear_objective_excess: Option<f64>,
 }
 
 /// IPOPT's hot times by problem name from a peer run's JSON.
@@ -64,9 +69,16 @@ pub fn peer_times(path: &Path) -> Result<std::collections::BTreeMap<String, Ipop
             time("zpm_start"),
             time("linear_mrp_start"),
         ) {
+            let ours = p["ours"]["objective_Nms"].as_f64();
+            let cold = p["ipopt"]["linear_mrp_start"]["objective_Nms"].as_f64();
+            let linear_objective_excess = match (ours, cold) {
+                (Some(o), Some(c)) if o != 0.0 => Some((c - o) / o.abs()),
+                _ => None,
+            };
             let t = IpoptTimes {
                 from_ours_s,
                 from_linear_s,
+                linear_objective_excess,
             };
             out.insert(name.to_string(), t);
         }
@@ -114,11 +126,22 @@ pub fn check_total(problems: &[Problem]) -> Result<f64, ZpmError> {
     Ok(clock.elapsed().as_secs_f64())
 }
 
+/// A relative excess as a signed percentage, `0.00 %` where it rounds to
+/// zero (no `-0.00`).
+fn percent_above(excess: f64) -> String {
+    let pct = 100.0 * excess;
+    if pct.abs() < 0.005 {
+        "0.00 %".into()
+    } else {
+        format!("{pct:+.2} %")
+    }
+}
+
 /// The rows as a markdown table, with totals.
 pub fn table(rows: &[AnswerRow]) -> String {
     let mut s = String::from(
-        "| problem | status | N × K (meshes) | starts (s, summed) | steering (s, summed) | refinement (s) | total (s) | IPOPT hot from ours / from linear MRP (s) | total / IPOPT from linear MRP |\n\
-         |---|---|---|---:|---:|---:|---:|---:|---:|\n",
+        "| problem | status | N × K (meshes) | starts (s, summed) | steering (s, summed) | refinement (s) | total (s) | IPOPT hot from ours / from linear MRP (s) | IPOPT from linear MRP: objective above ours | total / IPOPT from linear MRP |\n\
+         |---|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let (mut total, mut starts, mut steer, mut refine) = (0.0, 0.0, 0.0, 0.0);
     for r in rows {
@@ -128,7 +151,7 @@ pub fn table(rows: &[AnswerRow]) -> String {
         refine += r.refine_s;
         let _ = writeln!(
             s,
-            "| {} | {} | {} × {} ({}) | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} |",
+            "| {} | {} | {} × {} ({}) | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} |",
             r.problem,
             r.status,
             r.mesh.0,
@@ -142,6 +165,9 @@ pub fn table(rows: &[AnswerRow]) -> String {
                 "{:.3} / {:.3}",
                 t.from_ours_s, t.from_linear_s
             )),
+            r.ipopt_s
+                .and_then(|t| t.linear_objective_excess)
+                .map_or("–".into(), percent_above),
             r.ipopt_s.map_or("–".into(), |t| format!(
                 "{:.2}",
                 r.total_s / t.from_linear_s
@@ -150,7 +176,51 @@ pub fn table(rows: &[AnswerRow]) -> String {
     }
     let _ = writeln!(
         s,
-        "| **all** | | | {starts:.2} | {steer:.2} | {refine:.2} | {total:.2} | | |"
+        "| **all** | | | {starts:.2} | {steer:.2} | {refine:.2} | {total:.2} | | | |"
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A peer run's cold start that ends 25 % above our objective is
+    /// reported as +25.00 %, one within 5e-5 as 0.00 %, and a file without
+    /// its objective as "–".
+    #[test]
+    fn the_cold_start_excess_is_relative_to_our_objective() {
+        let dir = std::env::temp_dir().join(format!("zpm-answers-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("peer.json");
+        let run = r#"{"problems": [
+            {"problem": "a", "ours": {"objective_Nms": 100.0},
+             "ipopt": {"zpm_start": {"hot_time_s": 0.5},
+                       "linear_mrp_start": {"hot_time_s": 1.0, "objective_Nms": 125.0}}},
+            {"problem": "b", "ours": {},
+             "ipopt": {"zpm_start": {"hot_time_s": 0.5},
+                       "linear_mrp_start": {"hot_time_s": 2.0}}}]}"#;
+        std::fs::write(&file, run).unwrap();
+        let peer = peer_times(&file).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let excess = peer["a"].linear_objective_excess.unwrap();
+        assert!((excess - 0.25).abs() < 1e-12, "{excess}");
+        assert!(peer["b"].linear_objective_excess.is_none());
+        let row = |name: &str| AnswerRow {
+            problem: name.into(),
+            status: SolveStatus::Converged,
+            mesh: (40, 8),
+            meshes: 1,
+            starts_s: 1.0,
+            steer_s: 0.0,
+            refine_s: 0.0,
+            total_s: 1.0,
+            ipopt_s: peer.get(name).copied(),
+        };
+        let t = table(&[row("a"), row("b")]);
+        assert!(t.contains("| 0.500 / 1.000 | +25.00 % | 1.00 |"), "{t}");
+        assert!(t.contains("| 0.500 / 2.000 | – | 0.50 |"), "{t}");
+        assert_eq!(percent_above(-1e-7), "0.00 %");
+        assert_eq!(percent_above(-0.01), "-1.00 %");
+    }
 }
