@@ -52,7 +52,8 @@ pub struct IpoptTimes {
     pub linear_objective_excess: Option<f64>,
 }
 
-/// IPOPT's hot times by problem name from a peer run's JSON.
+/// IPOPT's hot times, and where its cold start ended against our
+/// objective, by problem name from a peer run's JSON.
 ///
 /// # Errors
 /// An unreadable file or invalid JSON.
