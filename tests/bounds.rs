@@ -256,8 +256,11 @@ fn fly(
 /// A problem whose end states are the ends of a flight of `duration_s`: a
 /// full tensor, a general initial attitude, rate and CMG momentum, the
 /// given environment, and the flown final attitude and rate. Returns it
-/// with the flown `|h(Δt)|` and peak `|h|` (N·m·s).
-fn flown_problem(duration_s: f64, environment: serde_json::Value) -> (Problem, f64, f64) {
+/// with the flown `h(Δt)` and peak `|h|` (N·m·s).
+fn flown_problem(
+    duration_s: f64,
+    environment: serde_json::Value,
+) -> (Problem, nalgebra::Vector3<f64>, f64) {
     let spec = |x0: &[f64], xf: Option<&[f64]>| {
         let mut m = serde_json::json!({
             "duration_s": duration_s,
@@ -289,7 +292,7 @@ fn flown_problem(duration_s: f64, environment: serde_json::Value) -> (Problem, f
     let x0v = nalgebra::SVector::<f64, 9>::from_column_slice(&x0);
     let (xf, peak) = fly(&p.station_model(), x0v, torque, duration_s, 30_000);
     let p = Problem::from_json_str(path, &spec(&x0, Some(xf.as_slice()))).unwrap();
-    (p, xf.fixed_rows::<3>(6).norm(), peak)
+    (p, xf.fixed_rows::<3>(6).into_owned(), peak)
 }
 
 #[test]
@@ -303,7 +306,7 @@ fn without_torque_the_momentum_floor_is_the_final_momentum_conservation_fixes() 
     // computes from its end states alone (attitudes, rates, h(0)).
     let (p, h_end, peak) = flown_problem(3000.0, serde_json::json!({}));
     let f = bounds::momentum_floor(&p);
-    assert_relative_eq!(f.conservation_nms, h_end, max_relative = 1e-9);
+    assert_relative_eq!(f.conservation_nms, h_end.norm(), max_relative = 1e-9);
     assert!(
         f.floor_nms <= peak * (1.0 + 1e-12),
         "{f:?} above the flown peak {peak}"
@@ -329,7 +332,7 @@ fn with_environment_torques_the_momentum_floor_stays_below_the_flown_peak() {
     assert_eq!(f.binding, bounds::FloorTerm::Conservation, "{f:?}");
     // The flown end momentum is within the impulse of the conservation term.
     assert!(
-        (f.conservation_nms - h_end).abs() <= f.impulse_nms,
+        (f.conservation_nms - h_end.norm()).abs() <= f.impulse_nms,
         "{f:?} vs {h_end}"
     );
     assert!(f.floor_nms <= peak, "{f:?} above the flown peak {peak}");
@@ -341,6 +344,47 @@ fn with_environment_torques_the_momentum_floor_stays_below_the_flown_peak() {
         f.floor_nms,
         (300f64.powi(2) + 200f64.powi(2) + 500f64.powi(2)).sqrt()
     );
+}
+
+#[test]
+fn a_fixed_final_momentum_that_conservation_contradicts_has_no_path() {
+    // Without environment torque the end states fix h(Δt) as a vector: the
+    // check's conserved momentum is the flight's own final momentum.
+    let (mut p, h_end, _) = flown_problem(3000.0, serde_json::json!({}));
+    assert!(bounds::end_momentum_check(&p).is_none(), "h(Δt) is free");
+    p.maneuver.h_final_nms = Some(h_end);
+    let c = bounds::end_momentum_check(&p).unwrap();
+    let conserved = nalgebra::Vector3::from(c.conserved_nms);
+    assert!(
+        (conserved - h_end).norm() <= 1e-9 * h_end.norm(),
+        "{conserved} against {h_end}"
+    );
+    assert_eq!(c.impulse_nms, 0.0);
+    assert!(!c.contradicts(), "{c:?}");
+    // Half a N·m·s off along one axis, far above the margin (1e-6 of the
+    // station's momentum): no path.
+    p.maneuver.h_final_nms = Some(h_end + nalgebra::Vector3::new(0.0, 0.5, 0.0));
+    let c = bounds::end_momentum_check(&p).unwrap();
+    assert!(
+        c.station_momentum_nms * bounds::CONSERVATION_MARGIN < 0.05,
+        "{c:?}"
+    );
+    assert_relative_eq!(c.gap_nms, 0.5, max_relative = 1e-6);
+    assert!(c.contradicts(), "{c:?}");
+    // Under torques whose impulse can cover the gap, the check proves
+    // nothing; the flight's own end, 200 s under the gravity gradient and
+    // a disturbance, stays within the impulse.
+    let env = serde_json::json!({
+        "gravity_gradient": true,
+        "disturbance_torque_Nm": [0.5, -0.3, 0.2],
+    });
+    let (mut p, h_end, _) = flown_problem(200.0, env);
+    p.maneuver.h_final_nms = Some(h_end);
+    let c = bounds::end_momentum_check(&p).unwrap();
+    assert!(c.gap_nms <= c.impulse_nms, "{c:?}");
+    assert!(!c.contradicts(), "{c:?}");
+    p.maneuver.h_final_nms = Some(h_end + nalgebra::Vector3::new(2.0 * c.impulse_nms, 0.0, 0.0));
+    assert!(bounds::end_momentum_check(&p).unwrap().contradicts());
 }
 
 #[test]

@@ -338,6 +338,52 @@ fn gyros_below_the_momentum_floor_are_refused_by_conservation() {
 }
 
 #[test]
+fn a_final_momentum_that_conservation_contradicts_is_refused_by_it() {
+    // yaw90 with the CMGs asked to end with the momentum they start with:
+    // without environment torque the end states fix h(Δt) as a vector,
+    // and this one is not it. No path exists; the path shown is the solve
+    // with h(Δt) free, which ends with the momentum conservation demands.
+    let dir = tmp("conserve");
+    let text = std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap();
+    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    spec["maneuver"]["initial_momentum_Nms"] = serde_json::json!([300.0, -200.0, 100.0]);
+    spec["maneuver"]["final_momentum_Nms"] = serde_json::json!([300.0, -200.0, 100.0]);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("yaw90_same_h.json");
+    std::fs::write(&file, spec.to_string()).unwrap();
+    let out = zpm(&[
+        "solve",
+        file.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("no path exists"), "{stdout}");
+    let traj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("out/trajectory.json")).unwrap()).unwrap();
+    assert_eq!(traj["status"], "final-momentum-unreachable");
+    let check = &traj["solver"]["final_momentum_check"];
+    assert_eq!(check["contradicts"], true, "{check}");
+    assert_eq!(check["impulse_Nms"], 0.0, "{check}");
+    assert_eq!(check["free_final_status"], "converged", "{check}");
+    // The free solve's flown path ends with the conserved momentum.
+    let h = traj["states"]["h_Nms"].as_array().unwrap();
+    let last = h.last().unwrap().as_array().unwrap();
+    let conserved = check["conserved_Nms"].as_array().unwrap();
+    for i in 0..3 {
+        let (a, b) = (last[i].as_f64().unwrap(), conserved[i].as_f64().unwrap());
+        assert!(
+            (a - b).abs() < 1e-3 * 2200.0,
+            "{last:?} against {conserved:?}"
+        );
+    }
+    let gap = check["gap_Nms"].as_f64().unwrap();
+    assert!(gap > 100.0, "{check}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn bad_problem_or_mesh_exits_2_and_writes_nothing() {
     let out_dir = tmp("bad");
     let out = zpm(&[

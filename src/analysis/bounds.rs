@@ -386,18 +386,32 @@ fn gravity_gradient_torque_max_nm(p: &Problem) -> f64 {
     1.5 * n * n * (eig.max() - eig.min())
 }
 
-/// The [`MomentumFloor`] of `p`.
-pub fn momentum_floor(p: &Problem) -> MomentumFloor {
+/// The station's inertial angular momentum `H(0) = J ω(0) + h(0)` (N·m·s,
+/// inertial components) and the final body rate `ω_f` (rad/s): the given
+/// rates, or the LVLH hold at each end.
+fn start_momentum_and_final_rate(p: &Problem) -> (Vector3<f64>, Vector3<f64>) {
     let n = p.orbit_rate_rad_s;
     let m = &p.maneuver;
-    let j = &p.inertia_kg_m2;
     let omega0 = m
         .omega0_rad_s
         .unwrap_or_else(|| model::orbit_frame_rate(&m.sigma0, n));
     let omega_f = m
         .omega_f_rad_s
         .unwrap_or_else(|| model::orbit_frame_rate(&m.sigma_f, n));
-    let start = to_inertial(p, 0.0, &m.sigma0, j * omega0 + m.h_initial_nms);
+    let start = to_inertial(
+        p,
+        0.0,
+        &m.sigma0,
+        p.inertia_kg_m2 * omega0 + m.h_initial_nms,
+    );
+    (start, omega_f)
+}
+
+/// The [`MomentumFloor`] of `p`.
+pub fn momentum_floor(p: &Problem) -> MomentumFloor {
+    let m = &p.maneuver;
+    let j = &p.inertia_kg_m2;
+    let (start, omega_f) = start_momentum_and_final_rate(p);
     let end = to_inertial(p, m.duration_s, &m.sigma_f, j * omega_f);
     let conservation_nms = (start - end).norm();
     let gravity_gradient_nm = if p.gravity_gradient {
@@ -432,6 +446,70 @@ pub fn momentum_floor(p: &Problem) -> MomentumFloor {
         floor_nms,
         binding,
     }
+}
+
+/// A fixed final CMG momentum `h(Δt)` set against conservation of angular
+/// momentum (docs/model.md §6). Why: with both end states fixed, the
+/// station's inertial angular momentum `H = Jω + h` is fixed at both ends,
+/// and only the environment torques' impulse can change it, so a fixed
+/// `h(Δt)` that conservation contradicts by more than that impulse has no
+/// path, whatever the control and however long the search.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EndMomentumCheck {
+    /// The fixed final CMG momentum (N·m·s, body components).
+    #[serde(rename = "fixed_Nms")]
+    pub fixed_nms: [f64; 3],
+    /// The final CMG momentum that conservation demands without environment
+    /// torque (N·m·s, body components at the final attitude).
+    #[serde(rename = "conserved_Nms")]
+    pub conserved_nms: [f64; 3],
+    /// `|fixed − conserved|` (N·m·s): how far the fixed momentum is from
+    /// conservation (a rotation keeps the norm, so it is also the gap of
+    /// `H` in inertial components).
+    #[serde(rename = "gap_Nms")]
+    pub gap_nms: f64,
+    /// The largest impulse the environment torques can apply over `Δt`
+    /// (N·m·s), as in [`MomentumFloor`].
+    #[serde(rename = "impulse_Nms")]
+    pub impulse_nms: f64,
+    /// `|H|` at the start (N·m·s, inertial): the scale of the relative test.
+    #[serde(rename = "station_momentum_Nms")]
+    pub station_momentum_nms: f64,
+}
+
+/// Relative margin (of the station's momentum `|H(0)|`, or of the fixed
+/// final state's, the larger) by which a gap must exceed the impulse to
+/// prove that no path exists: the end states given to a few digits less
+/// than double precision are not refused for rounding.
+pub const CONSERVATION_MARGIN: f64 = 1e-6;
+
+impl EndMomentumCheck {
+    /// Whether conservation proves that no path reaches the fixed `h(Δt)`.
+    pub fn contradicts(&self) -> bool {
+        self.gap_nms > self.impulse_nms + CONSERVATION_MARGIN * self.station_momentum_nms
+    }
+}
+
+/// The [`EndMomentumCheck`] of `p` when it fixes the final CMG momentum.
+pub fn end_momentum_check(p: &Problem) -> Option<EndMomentumCheck> {
+    let m = &p.maneuver;
+    let h_final = m.h_final_nms?;
+    let n = p.orbit_rate_rad_s;
+    let j = &p.inertia_kg_m2;
+    let (start, omega_f) = start_momentum_and_final_rate(p);
+    // The start's momentum in body components at the final attitude and
+    // time: the inverse of `to_inertial`.
+    let start_at_end = model::dcm(&m.sigma_f)
+        * (model::dcm_from_axis_angle(&Vector3::y(), n * m.duration_s).transpose() * start);
+    let conserved = start_at_end - j * omega_f;
+    let end_norm = (j * omega_f + h_final).norm();
+    Some(EndMomentumCheck {
+        fixed_nms: h_final.into(),
+        conserved_nms: conserved.into(),
+        gap_nms: (h_final - conserved).norm(),
+        impulse_nms: momentum_floor(p).impulse_nms,
+        station_momentum_nms: start.norm().max(end_norm),
+    })
 }
 
 /// Eq. (33)–(35) about the maneuver's own axis: `Θ eᵀJe / (Δt k_min)`

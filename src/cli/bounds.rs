@@ -62,6 +62,10 @@ fn bounds_json(p: &Problem, b: &Bounds) -> serde_json::Value {
             "momentum_floor".into(),
             serde_json::to_value(bounds::momentum_floor(p)).unwrap_or_default(),
         );
+        obj.insert(
+            "final_momentum_check".into(),
+            serde_json::to_value(bounds::end_momentum_check(p)).unwrap_or_default(),
+        );
     }
     v
 }
@@ -146,6 +150,22 @@ fn bounds_text(p: &Problem, b: &Bounds) -> String {
         f.conservation_nms,
         f.impulse_nms
     );
+    if let Some(c) = bounds::end_momentum_check(p) {
+        let v = |x: [f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", x[0], x[1], x[2]);
+        s += &format!(
+            "fixed final CMG momentum {} N·m·s; conservation without environment torque demands \
+             {} N·m·s (body), {:.3} N·m·s apart, against the environment's largest impulse {:.2}{}\n",
+            v(c.fixed_nms),
+            v(c.conserved_nms),
+            c.gap_nms,
+            c.impulse_nms,
+            if c.contradicts() {
+                ": no path exists"
+            } else {
+                ""
+            }
+        );
+    }
     if let Some(h0) = p.cmg.h0_nms {
         s += &format!("\nHardware h0 = {h0} N·m·s:\n");
         s += &format!("  no torque:        {}\n", verdict_text(nt.verdict(h0)));

@@ -57,6 +57,10 @@ pub struct Solve {
     /// How a momentum limit was settled by the minimum-peak problem, when
     /// the limited solve left it open ([`limit`]).
     pub limit_check: Option<limit::LimitCheck>,
+    /// When conservation contradicts the fixed final CMG momentum
+    /// (status [`SolveStatus::FinalMomentumUnreachable`]): how the solve
+    /// with that momentum free, whose path is reported, ended.
+    pub free_final_status: Option<SolveStatus>,
 }
 
 /// Solve `p` as `zpm solve` does: the first `solver.starts` starts on the
@@ -108,6 +112,11 @@ fn run_knowing(
         Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(p.time_limit_s));
     settings.interrupt = Some(interrupt::handle());
     let first = mesh.unwrap_or_else(|| Mesh::equal_segments(p.nodes_per_segment.clone()));
+    if let Some(proof) =
+        bounds::end_momentum_check(&p).filter(bounds::EndMomentumCheck::contradicts)
+    {
+        return settle_by_conservation(p, first, verbose, threads, &proof);
+    }
     if let Some(proof) = limit::below_floor(&p) {
         return limit::settle_by_floor(&p, &first, proof, verbose, threads, minimum);
     }
@@ -167,6 +176,44 @@ fn run_knowing(
     r.steering = steering;
     let mut r = limit::settle(&p, &first, r, &settings, verbose, threads, minimum)?;
     explain_miss(&mut r, &settings);
+    Ok(r)
+}
+
+/// The answer of `p` when conservation of angular momentum contradicts its
+/// fixed final CMG momentum (`proof`): no path exists, so the same problem
+/// with `h(Δt)` free is solved from `first` instead, to show the path and
+/// the final momentum the turn does reach; status
+/// [`SolveStatus::FinalMomentumUnreachable`] whatever that solve's outcome
+/// (the proof does not depend on it), unless it was interrupted. Why not
+/// search `p` itself: an SQP on a problem without a feasible point can
+/// only stall or report an infeasible linearisation, after its budget.
+///
+/// # Errors
+/// As [`run`].
+fn settle_by_conservation(
+    p: Problem,
+    first: Mesh,
+    verbose: bool,
+    threads: usize,
+    proof: &bounds::EndMomentumCheck,
+) -> Result<Solve, SolverError> {
+    if verbose {
+        eprintln!(
+            "final momentum: the fixed h(Δt) is {:.6e} N·m·s from what conservation demands, more \
+             than the environment torques' impulse {:.6e} N·m·s (no path exists); solving with \
+             h(Δt) free",
+            proof.gap_nms, proof.impulse_nms
+        );
+    }
+    let mut free = p.clone();
+    free.maneuver.h_final_nms = None;
+    let mut r = run_knowing(free, Some(first), verbose, threads, None)?;
+    // The answer is read as the problem's own.
+    r.problem = p;
+    if r.status != SolveStatus::Interrupted {
+        r.free_final_status = Some(r.status);
+        r.status = SolveStatus::FinalMomentumUnreachable;
+    }
     Ok(r)
 }
 
@@ -335,6 +382,7 @@ fn assess(p: &Problem, plan: Plan, settings: &Settings) -> Solve {
         mesh_history: Vec::new(),
         steering: Vec::new(),
         limit_check: None,
+        free_final_status: None,
     }
 }
 

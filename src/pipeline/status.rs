@@ -26,6 +26,12 @@ pub enum SolveStatus {
     /// none was searched for; the path reported is the minimum-peak
     /// solve's without the limit (its own status in `limit_check`).
     BelowMomentumFloor,
+    /// The fixed final CMG momentum contradicts conservation of angular
+    /// momentum by more than the environment torques' largest impulse
+    /// ([`crate::analysis::bounds::EndMomentumCheck`]): no path exists, and
+    /// none was searched for; the path reported is the same problem's
+    /// solve with the final momentum free.
+    FinalMomentumUnreachable,
     /// The SQP reached its iteration limit.
     IterationLimit,
     /// The SQP's KKT residual stopped falling (a stage with a next mesh).
@@ -86,6 +92,7 @@ impl SolveStatus {
             SolveStatus::SubproblemInfeasible => "subproblem-infeasible",
             SolveStatus::PeakAboveLimit => "peak-above-limit",
             SolveStatus::BelowMomentumFloor => "below-momentum-floor",
+            SolveStatus::FinalMomentumUnreachable => "final-momentum-unreachable",
             SolveStatus::IterationLimit => "iteration-limit",
             SolveStatus::Stalled => "stalled",
             SolveStatus::LineSearchFailed => "line-search-failed",
@@ -118,8 +125,9 @@ impl SolveStatus {
     }
 
     /// Whether the solve ended the search: a verified optimum, an
-    /// infeasible subproblem, a minimum peak above the limit, or a limit
-    /// below the momentum floor.
+    /// infeasible subproblem, a minimum peak above the limit, a limit
+    /// below the momentum floor, or a final momentum that conservation
+    /// contradicts.
     pub fn is_final(self) -> bool {
         matches!(
             self,
@@ -127,6 +135,7 @@ impl SolveStatus {
                 | SolveStatus::SubproblemInfeasible
                 | SolveStatus::PeakAboveLimit
                 | SolveStatus::BelowMomentumFloor
+                | SolveStatus::FinalMomentumUnreachable
         )
     }
 }

@@ -34,6 +34,19 @@ pub fn summary(r: &Solve) -> serde_json::Value {
     })
 }
 
+/// The check of a fixed final CMG momentum against conservation, with how
+/// the solve with that momentum free ended when the check refused the
+/// problem (null when `h(Δt)` is free).
+fn final_momentum_json(r: &Solve) -> serde_json::Value {
+    let Some(c) = crate::analysis::bounds::end_momentum_check(&r.problem) else {
+        return serde_json::Value::Null;
+    };
+    let mut v = json!(c);
+    v["contradicts"] = json!(c.contradicts());
+    v["free_final_status"] = json!(r.free_final_status);
+    v
+}
+
 /// The `solver` block: iterations, residuals, mesh, stages, time split.
 pub fn solver_json(r: &Solve) -> serde_json::Value {
     let s = &r.plan.solution;
@@ -54,6 +67,7 @@ pub fn solver_json(r: &Solve) -> serde_json::Value {
         "starts": r.starts,
         "steering": r.steering,
         "limit_check": r.limit_check,
+        "final_momentum_check": final_momentum_json(r),
         "timing_s": {
             "derivatives": s.timing.derivatives,
             "hessian": s.timing.hessian,
@@ -115,6 +129,27 @@ fn headline(r: &Solve) -> String {
                     .map_or("not run", |c| c.minimum_peak_status.as_str())
             )
         }
+        SolveStatus::FinalMomentumUnreachable => {
+            let c = crate::analysis::bounds::end_momentum_check(&r.problem);
+            let (gap, impulse) = c.map_or((f64::NAN, f64::NAN), |c| (c.gap_nms, c.impulse_nms));
+            let why = if impulse > 0.0 {
+                format!(
+                    "the fixed final CMG momentum is {gap:.3} N·m·s from the one conservation of \
+                     angular momentum demands, more than the {impulse:.3} N·m·s the environment \
+                     torques can change it by"
+                )
+            } else {
+                format!(
+                    "without environment torque, conservation of angular momentum fixes the final \
+                     CMG momentum, and the fixed one is {gap:.3} N·m·s from it"
+                )
+            };
+            format!(
+                "no path exists: {why} (the problem not searched); the path below is the solve \
+                 with h(Δt) free ({})",
+                r.free_final_status.map_or("not run", SolveStatus::as_str)
+            )
+        }
         SolveStatus::SubproblemInfeasible => format!(
             "no path found: the linearised subproblems are infeasible and restoration cannot reduce the \
              violation below {:.2e} (the problem is likely infeasible)",
@@ -159,6 +194,10 @@ fn hardware(r: &Solve) -> Option<String> {
                 f.binding.reason(),
                 f.floor_nms
             )
+        }
+        SolveStatus::FinalMomentumUnreachable => {
+            "no ZPM path exists: conservation of angular momentum contradicts the fixed final \
+             momentum"
         }
         _ if r.flies_within_limit() => &format!(
             "a ZPM path exists (the path below flies within the limit, verified by propagation; \
@@ -227,6 +266,19 @@ fn path_lines(r: &Solve) -> String {
             .map(|e| format!(", momentum {e:.2e} N·m·s"))
             .unwrap_or_default()
     );
+    if let Some(c) = crate::analysis::bounds::end_momentum_check(&r.problem) {
+        let v = |x: [f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", x[0], x[1], x[2]);
+        let _ = writeln!(
+            t,
+            "  final momentum      fixed {} N·m·s; conservation without environment torque \
+             demands {} N·m·s (body), {:.3e} N·m·s apart, against an impulse bound of {:.3e} \
+             N·m·s",
+            v(c.fixed_nms),
+            v(c.conserved_nms),
+            c.gap_nms,
+            c.impulse_nms
+        );
+    }
     if let Some(limit) = r.problem.constraints.momentum_rate_max_nm {
         let _ = writeln!(
             t,
