@@ -380,6 +380,34 @@ fn a_final_momentum_that_conservation_contradicts_is_refused_by_it() {
     }
     let gap = check["gap_Nms"].as_f64().unwrap();
     assert!(gap > 100.0, "{check}");
+    // Fixed at the conserved momentum, the problem is the free one: the
+    // same optimum, verified with the fixed momentum.
+    spec["maneuver"]["final_momentum_Nms"] = check["conserved_Nms"].clone();
+    std::fs::write(&file, spec.to_string()).unwrap();
+    let out = zpm(&[
+        "solve",
+        file.to_str().unwrap(),
+        "--json",
+        "--out",
+        dir.join("out2").to_str().unwrap(),
+    ]);
+    let fixed = succeeded(&out);
+    assert_eq!(
+        fixed["solver"]["final_momentum_check"]["contradicts"],
+        false
+    );
+    let err = fixed["verification"]["final_momentum_error_Nms"]
+        .as_f64()
+        .unwrap();
+    assert!(err < 1e-3, "{}", fixed["verification"]);
+    let (a, b) = (
+        fixed["objective"].as_f64().unwrap(),
+        traj["objective"].as_f64().unwrap(),
+    );
+    assert!(
+        (a / b - 1.0).abs() < 1e-6,
+        "{a} against the free solve's {b}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -488,6 +488,13 @@ impl EndMomentumCheck {
     pub fn contradicts(&self) -> bool {
         self.gap_nms > self.impulse_nms + CONSERVATION_MARGIN * self.station_momentum_nms
     }
+
+    /// Whether conservation alone already fixes `h(Δt)` at the fixed value
+    /// (to the margin): no environment torque acts and it agrees, so the
+    /// transcription leaves the final momentum free (`ocp`).
+    pub fn implied_by_conservation(&self) -> bool {
+        self.impulse_nms == 0.0 && !self.contradicts()
+    }
 }
 
 /// The [`EndMomentumCheck`] of `p` when it fixes the final CMG momentum.

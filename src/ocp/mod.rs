@@ -40,6 +40,10 @@ pub struct ZpmOcp {
     /// Momentum bound `|h| ≤ h_max` enforced (N·m·s), from the constraints
     /// and from `k_min h0` (the smaller), if any.
     pub momentum_limit_nms: Option<f64>,
+    /// The fixed final CMG momentum (N·m·s, body), which the propagation
+    /// checks also where the transcription leaves it free (conservation
+    /// implies it; `boundary_conditions`).
+    pub final_momentum_nms: Option<nalgebra::Vector3<f64>>,
 }
 
 /// The hardware momentum limit of a problem: the smaller of
@@ -140,6 +144,7 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
         units,
         mesh: mesh.unwrap_or_else(|| Mesh::equal_segments(p.nodes_per_segment.clone())),
         momentum_limit_nms: limit,
+        final_momentum_nms: p.maneuver.h_final_nms,
     }
 }
 
@@ -168,11 +173,19 @@ fn boundary_conditions(ocp: &mut ZpmProblem, p: &Problem, units: &Units, sense: 
         || model::orbit_frame_rate(&sigma_f, 1.0),
         |w| w / units.n_rad_s,
     );
+    // Without environment torque conservation fixes h(Δt) from the other
+    // end states (docs/model.md §6), so a fixed h(Δt) it agrees with is
+    // redundant: imposed, the end constraints are rank-deficient (their
+    // multipliers not unique) and the SQP's stationarity stalls. The
+    // propagation still checks it.
+    let implied =
+        crate::analysis::bounds::end_momentum_check(p).is_some_and(|c| c.implied_by_conservation());
+    let h_final = m.h_final_nms.filter(|_| !implied);
     ocp.initial_state = initial_state(p, units).iter().map(|&x| Some(x)).collect();
     ocp.final_state = (0..3)
         .map(|i| Some(sigma_f[i]))
         .chain((0..3).map(|i| Some(wf[i])))
-        .chain((0..3).map(|i| m.h_final_nms.map(|h| h[i] / hbar)))
+        .chain((0..3).map(|i| h_final.map(|h| h[i] / hbar)))
         .collect();
 }
 

@@ -142,11 +142,10 @@ pub fn verify(
     .norm()
         * u.n_rad_s;
     let hbar = u.momentum_nms();
-    let h_err = (m[6].is_some()).then(|| {
-        (Vector3::new(last[6], last[7], last[8]) - Vector3::new(target(6), target(7), target(8)))
-            .norm()
-            * hbar
-    });
+    let h_err = plan
+        .zocp
+        .final_momentum_nms
+        .map(|h_f| (Vector3::new(last[6], last[7], last[8]) - h_f / hbar).norm() * hbar);
     let h_prop: Vec<f64> = samples
         .iter()
         .map(|x| (x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt() * hbar)
