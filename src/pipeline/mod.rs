@@ -225,6 +225,10 @@ fn settle_by_conservation(
 /// # Errors
 /// As [`run`].
 pub fn run_seeded(p: Problem, start: ocp::Start, guess: Guess) -> Result<Solve, SolverError> {
+    if bounds::end_momentum_check(&p).is_some_and(|c| c.contradicts()) {
+        // No path exists: nothing to seed.
+        return run_on(p, None, false, 1);
+    }
     let mut settings = ocp::settings(&p, false);
     settings.deadline =
         Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(p.time_limit_s));
