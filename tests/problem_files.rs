@@ -83,6 +83,18 @@ const MALFORMED: &[(&str, &str)] = &[
         "maneuver.initial_attitude.quaternion",
     ),
     ("rate_limit_axis_zero", "constraints.rate_max_rad_s[2]"),
+    (
+        "quaternion_bound_excludes_final_attitude",
+        "constraints.quaternion_vector_max[2]",
+    ),
+    (
+        "rate_limit_excludes_hold_rate",
+        "constraints.rate_max_rad_s[1]",
+    ),
+    (
+        "momentum_limit_excludes_initial_momentum",
+        "constraints.momentum_component_max_Nms",
+    ),
     ("rate_limit_wrong_shape", "constraints.rate_max_rad_s"),
     ("rate_not_finite", "maneuver.initial_rate_rad_s[1]"),
     ("rate_too_large", "maneuver.final_rate_rad_s"),

@@ -239,6 +239,7 @@ impl Problem {
             &mut warnings,
         )?;
         let limits = v.constraints(&spec.constraints, &scales)?;
+        v.end_states_within(&maneuver, &spec.constraints, &limits, orbit_rate_rad_s)?;
         if spec.objective.kind == ObjectiveKind::MomentumEnergy
             && spec.constraints.torque_max_nm.is_none()
         {

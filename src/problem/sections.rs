@@ -278,6 +278,94 @@ impl Validator<'_> {
         })
     }
 
+    /// The fixed end states within the path constraints that hold at every
+    /// state point or node: the quaternion bounds at both end attitudes,
+    /// the rate limits at both end rates (given, or the LVLH hold), the
+    /// momentum component limits at `h(0)` and a fixed `h(Δt)`. Why: a path
+    /// starts and ends at these states, so a bound one of them breaks
+    /// leaves no path, and the search would only stall (as
+    /// `constraints.mrp_norm_max` for the end attitudes).
+    pub(super) fn end_states_within(
+        &self,
+        m: &Maneuver,
+        c: &ConstraintsSpec,
+        l: &AxisLimits,
+        orbit_rate_rad_s: f64,
+    ) -> Result<(), InputError> {
+        // Rounding of a bound set to an end state's own value.
+        const SLACK: f64 = 1e-12;
+        let ends = |a: Vector3<f64>, b: Option<Vector3<f64>>| {
+            [("initial", Some(a)), ("final", b)]
+                .into_iter()
+                .filter_map(|(w, x)| x.map(|x| (w, x)))
+        };
+        let key = |name: &str, per_axis: bool, i: usize| {
+            if per_axis {
+                format!("constraints.{name}[{i}]")
+            } else {
+                format!("constraints.{name}")
+            }
+        };
+        if let Some(b) = c.quaternion_vector_max {
+            let q = |s: &Vector3<f64>| s * (2.0 / (1.0 + s.norm_squared()));
+            for (which, q) in ends(q(&m.sigma0), Some(q(&m.sigma_f))) {
+                if let Some(i) = (0..3).find(|&i| q[i].abs() > b[i] * (1.0 + SLACK)) {
+                    return Err(self.err(
+                        &key("quaternion_vector_max", true, i),
+                        format!(
+                            "expected a bound ≥ |q{}| = {:.6} of the {which} attitude (every \
+                             path passes through it), got {}",
+                            i + 1,
+                            q[i].abs(),
+                            b[i]
+                        ),
+                    ));
+                }
+            }
+        }
+        if let Some(w) = l.rate_rad_s {
+            let per_axis = matches!(c.rate_max_rad_s, Some(RateLimitSpec::PerAxis(_)));
+            let hold = |s: &Vector3<f64>| crate::model::orbit_frame_rate(s, orbit_rate_rad_s);
+            let w0 = m.omega0_rad_s.unwrap_or_else(|| hold(&m.sigma0));
+            let wf = m.omega_f_rad_s.unwrap_or_else(|| hold(&m.sigma_f));
+            for (which, r) in ends(w0, Some(wf)) {
+                if let Some(i) = (0..3).find(|&i| r[i].abs() > w[i] * (1.0 + SLACK)) {
+                    return Err(self.err(
+                        &key("rate_max_rad_s", per_axis, i),
+                        format!(
+                            "expected a limit ≥ |ω{}| = {:.6e} rad/s of the {which} rate (every \
+                             path starts or ends at it), got {}",
+                            i + 1,
+                            r[i].abs(),
+                            w[i]
+                        ),
+                    ));
+                }
+            }
+        }
+        if let Some(h) = l.momentum_nms {
+            let per_axis = matches!(
+                c.momentum_component_max_nms,
+                Some(RateLimitSpec::PerAxis(_))
+            );
+            for (which, x) in ends(m.h_initial_nms, m.h_final_nms) {
+                if let Some(i) = (0..3).find(|&i| x[i].abs() > h[i] * (1.0 + SLACK)) {
+                    return Err(self.err(
+                        &key("momentum_component_max_Nms", per_axis, i),
+                        format!(
+                            "expected a limit ≥ |h{}| = {:.6} N·m·s of the {which} CMG momentum \
+                             (every path starts or ends at it), got {}",
+                            i + 1,
+                            x[i].abs(),
+                            h[i]
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The solver section: tolerance, iteration limit, starts (`None`: the
     /// problem's default), time budget.
     pub(super) fn solver(&self, s: &SolverSpec) -> Result<(Option<usize>, f64), InputError> {
