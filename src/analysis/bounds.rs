@@ -386,10 +386,8 @@ fn gravity_gradient_torque_max_nm(p: &Problem) -> f64 {
     1.5 * n * n * (eig.max() - eig.min())
 }
 
-/// The station's inertial angular momentum `H(0) = J ω(0) + h(0)` (N·m·s,
-/// inertial components) and the final body rate `ω_f` (rad/s): the given
-/// rates, or the LVLH hold at each end.
-fn start_momentum_and_final_rate(p: &Problem) -> (Vector3<f64>, Vector3<f64>) {
+/// The body rates at both ends (rad/s): the given rates, or the LVLH hold.
+fn end_rates(p: &Problem) -> (Vector3<f64>, Vector3<f64>) {
     let n = p.orbit_rate_rad_s;
     let m = &p.maneuver;
     let omega0 = m
@@ -398,20 +396,15 @@ fn start_momentum_and_final_rate(p: &Problem) -> (Vector3<f64>, Vector3<f64>) {
     let omega_f = m
         .omega_f_rad_s
         .unwrap_or_else(|| model::orbit_frame_rate(&m.sigma_f, n));
-    let start = to_inertial(
-        p,
-        0.0,
-        &m.sigma0,
-        p.inertia_kg_m2 * omega0 + m.h_initial_nms,
-    );
-    (start, omega_f)
+    (omega0, omega_f)
 }
 
 /// The [`MomentumFloor`] of `p`.
 pub fn momentum_floor(p: &Problem) -> MomentumFloor {
     let m = &p.maneuver;
     let j = &p.inertia_kg_m2;
-    let (start, omega_f) = start_momentum_and_final_rate(p);
+    let (omega0, omega_f) = end_rates(p);
+    let start = to_inertial(p, 0.0, &m.sigma0, j * omega0 + m.h_initial_nms);
     let end = to_inertial(p, m.duration_s, &m.sigma_f, j * omega_f);
     let conservation_nms = (start - end).norm();
     let gravity_gradient_nm = if p.gravity_gradient {
@@ -472,15 +465,17 @@ pub struct EndMomentumCheck {
     /// (N·m·s), as in [`MomentumFloor`].
     #[serde(rename = "impulse_Nms")]
     pub impulse_nms: f64,
-    /// `|H|` at the start (N·m·s, inertial): the scale of the relative test.
+    /// The scale of the relative test (N·m·s): the larger of
+    /// `|J ω(0)| + |h(0)|` and `|J ω_f| + |h(Δt)|`, the sizes of the parts
+    /// the end momenta are made of (which can cancel in `H`).
     #[serde(rename = "station_momentum_Nms")]
     pub station_momentum_nms: f64,
 }
 
-/// Relative margin (of the station's momentum `|H(0)|`, or of the fixed
-/// final state's, the larger) by which a gap must exceed the impulse to
-/// prove that no path exists: the end states given to a few digits less
-/// than double precision are not refused for rounding.
+/// Relative margin (of [`EndMomentumCheck::station_momentum_nms`]) by
+/// which a gap must exceed the impulse to prove that no path exists: end
+/// states given to a few digits less than double precision are not
+/// refused for rounding.
 pub const CONSERVATION_MARGIN: f64 = 1e-6;
 
 impl EndMomentumCheck {
@@ -503,19 +498,21 @@ pub fn end_momentum_check(p: &Problem) -> Option<EndMomentumCheck> {
     let h_final = m.h_final_nms?;
     let n = p.orbit_rate_rad_s;
     let j = &p.inertia_kg_m2;
-    let (start, omega_f) = start_momentum_and_final_rate(p);
+    let (omega0, omega_f) = end_rates(p);
+    let start = to_inertial(p, 0.0, &m.sigma0, j * omega0 + m.h_initial_nms);
     // The start's momentum in body components at the final attitude and
     // time: the inverse of `to_inertial`.
     let start_at_end = model::dcm(&m.sigma_f)
         * (model::dcm_from_axis_angle(&Vector3::y(), n * m.duration_s).transpose() * start);
     let conserved = start_at_end - j * omega_f;
-    let end_norm = (j * omega_f + h_final).norm();
+    let scale =
+        ((j * omega0).norm() + m.h_initial_nms.norm()).max((j * omega_f).norm() + h_final.norm());
     Some(EndMomentumCheck {
         fixed_nms: h_final.into(),
         conserved_nms: conserved.into(),
         gap_nms: (h_final - conserved).norm(),
         impulse_nms: momentum_floor(p).impulse_nms,
-        station_momentum_nms: start.norm().max(end_norm),
+        station_momentum_nms: scale,
     })
 }
 

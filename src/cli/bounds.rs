@@ -62,10 +62,12 @@ fn bounds_json(p: &Problem, b: &Bounds) -> serde_json::Value {
             "momentum_floor".into(),
             serde_json::to_value(bounds::momentum_floor(p)).unwrap_or_default(),
         );
-        obj.insert(
-            "final_momentum_check".into(),
-            serde_json::to_value(bounds::end_momentum_check(p)).unwrap_or_default(),
-        );
+        let check = bounds::end_momentum_check(p);
+        let mut check_json = serde_json::to_value(check).unwrap_or_default();
+        if let (Some(c), Some(o)) = (check, check_json.as_object_mut()) {
+            o.insert("contradicts".into(), json!(c.contradicts()));
+        }
+        obj.insert("final_momentum_check".into(), check_json);
     }
     v
 }
@@ -143,8 +145,8 @@ fn bounds_text(p: &Problem, b: &Bounds) -> String {
     let f = bounds::momentum_floor(p);
     s += &format!(
         "momentum floor of any path (this problem's end states and environment): {:.2} N·m·s \
-         (array total), set by {}; conservation between the end states {:.2}, the \
-         environment's largest impulse {:.2}\n",
+         (array total), set by {}; conservation between the end states {:.2} N·m·s, the \
+         environment's largest impulse {:.2} N·m·s\n",
         f.floor_nms,
         f.binding.reason(),
         f.conservation_nms,
@@ -154,7 +156,8 @@ fn bounds_text(p: &Problem, b: &Bounds) -> String {
         let v = |x: [f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", x[0], x[1], x[2]);
         s += &format!(
             "fixed final CMG momentum {} N·m·s; conservation without environment torque demands \
-             {} N·m·s (body), {:.3} N·m·s apart, against the environment's largest impulse {:.2}{}\n",
+             {} N·m·s (body), {:.3} N·m·s apart, against the environment's largest impulse {:.2} \
+             N·m·s{}\n",
             v(c.fixed_nms),
             v(c.conserved_nms),
             c.gap_nms,

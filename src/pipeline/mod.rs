@@ -225,10 +225,6 @@ fn settle_by_conservation(
 /// # Errors
 /// As [`run`].
 pub fn run_seeded(p: Problem, start: ocp::Start, guess: Guess) -> Result<Solve, SolverError> {
-    if bounds::end_momentum_check(&p).is_some_and(|c| c.contradicts()) {
-        // No path exists: nothing to seed.
-        return run_on(p, None, false, 1);
-    }
     let mut settings = ocp::settings(&p, false);
     settings.deadline =
         Some(std::time::Instant::now() + std::time::Duration::from_secs_f64(p.time_limit_s));
@@ -443,7 +439,19 @@ impl Solve {
     /// The momentum floor of the problem: no path of the model has a
     /// smaller peak `|h|` (N·m·s; docs/model.md §6).
     pub fn momentum_floor_nms(&self) -> f64 {
-        crate::analysis::bounds::momentum_floor(&self.problem).floor_nms
+        self.momentum_floor().floor_nms
+    }
+
+    /// The momentum floor of the path's problem: of the problem with
+    /// `h(Δt)` free when conservation contradicts the fixed one (the path
+    /// shown is that problem's), else of the problem.
+    pub fn momentum_floor(&self) -> bounds::MomentumFloor {
+        if self.status == SolveStatus::FinalMomentumUnreachable {
+            let mut free = self.problem.clone();
+            free.maneuver.h_final_nms = None;
+            return bounds::momentum_floor(&free);
+        }
+        bounds::momentum_floor(&self.problem)
     }
 
     /// Whether the path's peak is within [`refine::PEAK_TOLERANCE`] of the

@@ -170,7 +170,7 @@ fn headline(r: &Solve) -> String {
 
 /// The momentum floor of the solve's problem.
 fn floor(r: &Solve) -> crate::analysis::bounds::MomentumFloor {
-    crate::analysis::bounds::momentum_floor(&r.problem)
+    r.momentum_floor()
 }
 
 /// The largest segment error of the path's mesh (NaN without a history).

@@ -137,6 +137,11 @@ fn cause_of(r: &CaseRecord) -> String {
         "below-momentum-floor" => {
             "no path: the limit is below the momentum floor (a proof; docs/model.md §6)".into()
         }
+        "final-momentum-unreachable" => {
+            "no path: conservation of angular momentum contradicts the fixed final momentum (a \
+             proof; docs/model.md §6)"
+                .into()
+        }
         "not-verified" => {
             "converged, but propagation misses the target or the peak does not hold between the \
              nodes on every mesh"
