@@ -315,3 +315,22 @@ fn peer_probes_are_valid_problem_files() {
     }
     assert!(n >= 10, "{n} probes");
 }
+
+#[test]
+fn momentum_energy_warns_only_without_a_torque_or_momentum_rate_bound() {
+    // Without either bound the optimum is impulsive at the ends; |u| or
+    // |dh/dt| bounded keeps h, and so the rates, continuous.
+    let text = std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap();
+    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    spec["objective"] = serde_json::json!({ "kind": "momentum-energy" });
+    let warns = |spec: &serde_json::Value| {
+        let p = Problem::from_json_str(Path::new("e.json"), &spec.to_string()).unwrap();
+        p.warnings.iter().any(|w| w.contains("impulsively"))
+    };
+    assert!(warns(&spec));
+    spec["constraints"]["momentum_rate_max_Nm"] = serde_json::json!(50.0);
+    assert!(!warns(&spec));
+    spec["constraints"]["momentum_rate_max_Nm"] = serde_json::Value::Null;
+    spec["constraints"]["torque_max_Nm"] = serde_json::json!(50.0);
+    assert!(!warns(&spec));
+}

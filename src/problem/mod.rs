@@ -240,14 +240,16 @@ impl Problem {
         )?;
         let limits = v.constraints(&spec.constraints, &scales)?;
         v.end_states_within(&maneuver, &spec.constraints, &limits, orbit_rate_rad_s)?;
+        // A bound on |u| or on |dh/dt| keeps h (and so ω) continuous.
         if spec.objective.kind == ObjectiveKind::MomentumEnergy
             && spec.constraints.torque_max_nm.is_none()
+            && spec.constraints.momentum_rate_max_nm.is_none()
         {
             warnings.push(
-                "objective.kind momentum-energy without constraints.torque_max_Nm: nothing \
-                 bounds the torque, so the optimum trades momentum into the station's rates \
-                 impulsively at the ends, which no mesh resolves; set \
-                 constraints.torque_max_Nm"
+                "objective.kind momentum-energy without constraints.torque_max_Nm or \
+                 constraints.momentum_rate_max_Nm: nothing bounds the torque, so the optimum \
+                 trades momentum into the station's rates impulsively at the ends, which no \
+                 mesh resolves; set one of them"
                     .to_string(),
             );
         }
