@@ -399,14 +399,9 @@ fn end_rates(p: &Problem) -> (Vector3<f64>, Vector3<f64>) {
     (omega0, omega_f)
 }
 
-/// The [`MomentumFloor`] of `p`.
-pub fn momentum_floor(p: &Problem) -> MomentumFloor {
-    let m = &p.maneuver;
-    let j = &p.inertia_kg_m2;
-    let (omega0, omega_f) = end_rates(p);
-    let start = to_inertial(p, 0.0, &m.sigma0, j * omega0 + m.h_initial_nms);
-    let end = to_inertial(p, m.duration_s, &m.sigma_f, j * omega_f);
-    let conservation_nms = (start - end).norm();
+/// The largest impulse the environment torques can apply over `Δt`
+/// (N·m·s): `Δt (max|τ_gg| + max|w + τ_aero|)`; exactly 0 without them.
+fn environment_impulse_nms(p: &Problem) -> f64 {
     let gravity_gradient_nm = if p.gravity_gradient {
         gravity_gradient_torque_max_nm(p)
     } else {
@@ -421,7 +416,18 @@ pub fn momentum_floor(p: &Problem) -> MomentumFloor {
         })
     })
     .norm();
-    let impulse_nms = m.duration_s * (gravity_gradient_nm + other_nm);
+    p.maneuver.duration_s * (gravity_gradient_nm + other_nm)
+}
+
+/// The [`MomentumFloor`] of `p`.
+pub fn momentum_floor(p: &Problem) -> MomentumFloor {
+    let m = &p.maneuver;
+    let j = &p.inertia_kg_m2;
+    let (omega0, omega_f) = end_rates(p);
+    let start = to_inertial(p, 0.0, &m.sigma0, j * omega0 + m.h_initial_nms);
+    let end = to_inertial(p, m.duration_s, &m.sigma_f, j * omega_f);
+    let conservation_nms = (start - end).norm();
+    let impulse_nms = environment_impulse_nms(p);
     let terms = [
         (conservation_nms - impulse_nms, FloorTerm::Conservation),
         (m.h_initial_nms.norm(), FloorTerm::InitialMomentum),
@@ -484,6 +490,13 @@ impl EndMomentumCheck {
         self.gap_nms > self.impulse_nms + CONSERVATION_MARGIN * self.station_momentum_nms
     }
 
+    /// The check as JSON: its fields and `contradicts`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        v["contradicts"] = serde_json::Value::Bool(self.contradicts());
+        v
+    }
+
     /// Whether conservation alone already fixes `h(Δt)` at the fixed value
     /// (to the margin): no environment torque acts and it agrees, so the
     /// transcription leaves the final momentum free (`ocp`).
@@ -511,7 +524,7 @@ pub fn end_momentum_check(p: &Problem) -> Option<EndMomentumCheck> {
         fixed_nms: h_final.into(),
         conserved_nms: conserved.into(),
         gap_nms: (h_final - conserved).norm(),
-        impulse_nms: momentum_floor(p).impulse_nms,
+        impulse_nms: environment_impulse_nms(p),
         station_momentum_nms: scale,
     })
 }

@@ -62,12 +62,10 @@ fn bounds_json(p: &Problem, b: &Bounds) -> serde_json::Value {
             "momentum_floor".into(),
             serde_json::to_value(bounds::momentum_floor(p)).unwrap_or_default(),
         );
-        let check = bounds::end_momentum_check(p);
-        let mut check_json = serde_json::to_value(check).unwrap_or_default();
-        if let (Some(c), Some(o)) = (check, check_json.as_object_mut()) {
-            o.insert("contradicts".into(), json!(c.contradicts()));
-        }
-        obj.insert("final_momentum_check".into(), check_json);
+        obj.insert(
+            "final_momentum_check".into(),
+            bounds::end_momentum_check(p).map_or(serde_json::Value::Null, |c| c.to_json()),
+        );
     }
     v
 }

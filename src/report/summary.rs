@@ -41,8 +41,7 @@ fn final_momentum_json(r: &Solve) -> serde_json::Value {
     let Some(c) = crate::analysis::bounds::end_momentum_check(&r.problem) else {
         return serde_json::Value::Null;
     };
-    let mut v = json!(c);
-    v["contradicts"] = json!(c.contradicts());
+    let mut v = c.to_json();
     v["free_final_status"] = json!(r.free_final_status);
     v
 }
