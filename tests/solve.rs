@@ -344,19 +344,11 @@ fn a_final_momentum_that_conservation_contradicts_is_refused_by_it() {
     // and this one is not it. No path exists; the path shown is the solve
     // with h(Δt) free, which ends with the momentum conservation demands.
     let dir = tmp("conserve");
-    let text = std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap();
-    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
-    spec["maneuver"]["initial_momentum_Nms"] = serde_json::json!([300.0, -200.0, 100.0]);
-    spec["maneuver"]["final_momentum_Nms"] = serde_json::json!([300.0, -200.0, 100.0]);
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("yaw90_same_h.json");
-    std::fs::write(&file, spec.to_string()).unwrap();
-    let out = zpm(&[
-        "solve",
-        file.to_str().unwrap(),
-        "--out",
-        dir.join("out").to_str().unwrap(),
-    ]);
+    let (file, mut spec) = yaw90_variant(&dir, "yaw90_same_h", |spec| {
+        spec["maneuver"]["initial_momentum_Nms"] = serde_json::json!([300.0, -200.0, 100.0]);
+        spec["maneuver"]["final_momentum_Nms"] = serde_json::json!([300.0, -200.0, 100.0]);
+    });
+    let out = solve_into(&file, &dir.join("out"), false);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{stdout}");
     assert!(stdout.contains("no path exists"), "{stdout}");
@@ -384,14 +376,7 @@ fn a_final_momentum_that_conservation_contradicts_is_refused_by_it() {
     // same optimum, verified with the fixed momentum.
     spec["maneuver"]["final_momentum_Nms"] = check["conserved_Nms"].clone();
     std::fs::write(&file, spec.to_string()).unwrap();
-    let out = zpm(&[
-        "solve",
-        file.to_str().unwrap(),
-        "--json",
-        "--out",
-        dir.join("out2").to_str().unwrap(),
-    ]);
-    let fixed = succeeded(&out);
+    let fixed = succeeded(&solve_into(&file, &dir.join("out2"), true));
     assert_eq!(
         fixed["solver"]["final_momentum_check"]["contradicts"],
         false
@@ -407,6 +392,112 @@ fn a_final_momentum_that_conservation_contradicts_is_refused_by_it() {
     assert!(
         (a / b - 1.0).abs() < 1e-6,
         "{a} against the free solve's {b}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// yaw90's problem edited by `edit`, written to `dir/stem.json`: the file
+/// and the edited spec.
+fn yaw90_variant(
+    dir: &std::path::Path,
+    stem: &str,
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> (PathBuf, serde_json::Value) {
+    let text = std::fs::read_to_string(root().join("problems/yaw90.json")).unwrap();
+    let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edit(&mut spec);
+    std::fs::create_dir_all(dir).unwrap();
+    let file = dir.join(format!("{stem}.json"));
+    std::fs::write(&file, spec.to_string()).unwrap();
+    (file, spec)
+}
+
+/// `zpm solve file --out out` (with `--json` when asked).
+fn solve_into(file: &std::path::Path, out: &std::path::Path, json: bool) -> std::process::Output {
+    let (file, out) = (file.to_str().unwrap(), out.to_str().unwrap());
+    if json {
+        zpm(&["solve", file, "--json", "--out", out])
+    } else {
+        zpm(&["solve", file, "--out", out])
+    }
+}
+
+#[test]
+fn a_torque_limit_too_tight_for_the_turn_reports_the_least_scale_it_needs() {
+    // yaw90 in a fifth of its time with |u| ≤ 5 N·m: a rest-to-rest 90°
+    // turn of the 8e6 kg·m² axis in 1200 s needs about 35 N·m (bang-bang,
+    // without the orbit's help), so the limited problem has no feasible
+    // point. The least scale s* of the limit must bracket feasibility: the
+    // path shown uses s*·5 N·m, and at 1.02 s*·5 N·m the turn converges.
+    let dir = tmp("drive");
+    let (file, mut spec) = yaw90_variant(&dir, "yaw90_fast", |spec| {
+        spec["maneuver"]["duration_s"] = serde_json::json!(1200.0);
+        spec["constraints"]["torque_max_Nm"] = serde_json::json!(5.0);
+    });
+    let out = solve_into(&file, &dir.join("out"), false);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("no path within the drive limits"),
+        "{stdout}"
+    );
+    let traj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("out/trajectory.json")).unwrap()).unwrap();
+    assert_eq!(traj["status"], "drive-above-limit");
+    let check = &traj["solver"]["drive_check"];
+    assert_eq!(check["outcome"], "above", "{check}");
+    assert_eq!(check["least_scale_status"], "converged", "{check}");
+    let s_star = check["least_scale"].as_f64().unwrap();
+    assert!(s_star > 2.0 && s_star < 20.0, "{check}");
+    assert_eq!(traj["verification"]["passed"], true);
+    // The least-scale path's torque reaches the scaled limit and keeps to it.
+    let u_peak = traj["controls"]["u_Nm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|u| {
+            let u = u.as_array().unwrap();
+            (0..3)
+                .map(|i| u[i].as_f64().unwrap().powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        (u_peak / (5.0 * s_star) - 1.0).abs() < 1e-3,
+        "{u_peak} N·m against {}",
+        5.0 * s_star
+    );
+    // A limit 2 % above the least scale's has a path.
+    spec["constraints"]["torque_max_Nm"] = serde_json::json!(1.02 * 5.0 * s_star);
+    std::fs::write(&file, spec.to_string()).unwrap();
+    let within = succeeded(&solve_into(&file, &dir.join("out2"), true));
+    assert!(within["solver"]["drive_check"].is_null(), "{within}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_momentum_rate_limit_too_tight_for_the_turn_reports_the_least_scale_it_needs() {
+    // The same fast yaw under |dh/dt| ≤ 5 N·m: the least-scale path's
+    // momentum rate (dense) reaches s* times the limit, and keeps to it.
+    let dir = tmp("drive_rate");
+    let (file, _) = yaw90_variant(&dir, "yaw90_fast_rate", |spec| {
+        spec["maneuver"]["duration_s"] = serde_json::json!(1200.0);
+        spec["constraints"]["momentum_rate_max_Nm"] = serde_json::json!(5.0);
+    });
+    let out = solve_into(&file, &dir.join("out"), true);
+    assert_eq!(out.status.code(), Some(1));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["status"], "drive-above-limit", "{summary}");
+    let check = &summary["solver"]["drive_check"];
+    assert_eq!(check["outcome"], "above", "{check}");
+    let s_star = check["least_scale"].as_f64().unwrap();
+    assert!(s_star > 2.0, "{check}");
+    let rate = summary["peak_momentum_rate_Nm"].as_f64().unwrap();
+    assert!(
+        (rate / (5.0 * s_star) - 1.0).abs() < 1e-3,
+        "{rate} N·m against {}",
+        5.0 * s_star
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

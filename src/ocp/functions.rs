@@ -21,7 +21,8 @@ pub struct ZpmFunctions {
     /// `w_e` of `peak-squared-energy`.
     pub energy_weight: f64,
     /// `ḣ̄_max`, the momentum-rate limit in torque units, if any: a path
-    /// inequality `(|ḣ̄|² − ḣ̄_max²)/ḣ̄_max² ≤ 0`.
+    /// inequality `(|ḣ̄|² − ḣ̄_max²)/ḣ̄_max² ≤ 0`, or `|ḣ̄|²/ḣ̄_max² − s² ≤ 0`
+    /// with the least-drive objective (`s` the parameter).
     pub momentum_rate_max: Option<f64>,
     /// Bounds `b_i` on the quaternion's vector part, if any: path
     /// inequalities `(q_i² − b_i²)/b_i² ≤ 0`, `q = 2σ/(1 + σᵀσ)`.
@@ -51,14 +52,14 @@ impl OcpFunctions for ZpmFunctions {
         }
     }
 
-    fn node<T: Scalar>(&self, t: f64, x: &[T], u: &[T], _p: &[T], out: &mut [T]) {
+    fn node<T: Scalar>(&self, t: f64, x: &[T], u: &[T], p: &[T], out: &mut [T]) {
         let xs = SVector::<T, 9>::from_fn(|i, _| x[i]);
         let us = Vector3::new(u[0], u[1], u[2]);
         let xdot = model::state_derivative(&self.model, t, &xs, &us);
         out[..9].copy_from_slice(xdot.as_slice());
         let u2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
         out[9] = match self.objective {
-            ObjectiveKind::PeakMomentum => u2 * self.epsilon,
+            ObjectiveKind::PeakMomentum | ObjectiveKind::LeastDriveScale => u2 * self.epsilon,
             ObjectiveKind::PeakSquaredEnergy => u2 * self.energy_weight,
             ObjectiveKind::TorqueEnergy => u2,
             ObjectiveKind::MomentumEnergy => x[6] * x[6] + x[7] * x[7] + x[8] * x[8],
@@ -66,7 +67,11 @@ impl OcpFunctions for ZpmFunctions {
         let mut row = 10;
         if let Some(limit) = self.momentum_rate_max {
             let hdot = Vector3::new(xdot[6], xdot[7], xdot[8]);
-            out[row] = (hdot.dot(&hdot) - limit * limit) * (1.0 / (limit * limit));
+            out[row] = if self.objective == ObjectiveKind::LeastDriveScale {
+                hdot.dot(&hdot) * (1.0 / (limit * limit)) - p[0] * p[0]
+            } else {
+                (hdot.dot(&hdot) - limit * limit) * (1.0 / (limit * limit))
+            };
             row += 1;
         }
         if let Some(b) = self.quaternion_vector_max {
@@ -81,7 +86,7 @@ impl OcpFunctions for ZpmFunctions {
 
     fn endpoint<T: Scalar>(&self, _x0: &[T], _xf: &[T], p: &[T], out: &mut [T]) {
         match self.objective {
-            ObjectiveKind::PeakMomentum => out[0] = p[0],
+            ObjectiveKind::PeakMomentum | ObjectiveKind::LeastDriveScale => out[0] = p[0],
             ObjectiveKind::PeakSquaredEnergy => out[0] = p[0] * p[0] * self.peak_weight,
             _ => {}
         }

@@ -12,7 +12,7 @@ use zpm_solver::Guess;
 
 use crate::model;
 use crate::ocp::Units;
-use crate::problem::Problem;
+use crate::problem::{ObjectiveKind, Problem};
 
 /// The initial guesses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -118,7 +118,7 @@ pub fn default_guess(p: &Problem, units: &Units) -> Guess {
 /// [`GuessKind::EarlyEigenAxis`], over `s ≥` it for
 /// [`GuessKind::LateEigenAxis`]), the rate the LVLH hold plus the
 /// eigen-axis rate (or the hold alone for [`GuessKind::HoldRates`]); zero control, the
-/// initial momentum held, `p̄` its norm.
+/// initial momentum held, `p̄` its norm (the least drive scale: 1).
 pub fn guess(p: &Problem, units: &Units, kind: GuessKind, sense: Sense) -> Guess {
     let t_end = p.maneuver.duration_s / units.time_s();
     let h0 = p.maneuver.h_initial_nms / units.momentum_nms();
@@ -129,10 +129,16 @@ pub fn guess(p: &Problem, units: &Units, kind: GuessKind, sense: Sense) -> Guess
         GuessKind::ViaYaw => via_half_turn(p, 2, sense, t_end, h0),
         _ => eigen_axis(p, kind, sense, t_end, h0),
     };
+    // The least-drive scale starts at the limits themselves (s = 1).
+    let param = if p.objective == ObjectiveKind::LeastDriveScale {
+        1.0
+    } else {
+        h0.norm()
+    };
     Guess {
         state,
         control: Box::new(|_| vec![0.0; 3]),
-        params: vec![h0.norm()],
+        params: vec![param],
     }
 }
 

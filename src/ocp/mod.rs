@@ -93,10 +93,15 @@ pub fn build(p: &Problem, mesh: Option<Mesh>) -> ZpmOcp {
 pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
     let units = Units::of(p);
     let nd = p.station_model().nondimensional(units.j_ref_kg_m2);
+    let least_drive = p.objective == ObjectiveKind::LeastDriveScale;
     let funcs = ZpmFunctions {
         model: nd,
         objective: p.objective,
-        epsilon: p.torque_weight_per_nm * units.torque_nm(),
+        epsilon: if least_drive {
+            least_drive_weight(p, &units)
+        } else {
+            p.torque_weight_per_nm * units.torque_nm()
+        },
         peak_weight: p.peak_weight_per_s / units.n_rad_s,
         energy_weight: p.energy_weight,
         momentum_rate_max: p
@@ -133,6 +138,12 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
             lower: vec![lower.max(0.0)],
             upper: vec![f64::INFINITY],
         }
+    } else if least_drive {
+        // s scales the drive limits; 0 would be a turn without torque.
+        Bounds {
+            lower: vec![0.0],
+            upper: vec![f64::INFINITY],
+        }
     } else {
         Bounds {
             lower: vec![0.0],
@@ -145,6 +156,29 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
         mesh: mesh.unwrap_or_else(|| Mesh::equal_segments(p.nodes_per_segment.clone())),
         momentum_limit_nms: limit,
         final_momentum_nms: p.maneuver.h_final_nms,
+    }
+}
+
+/// The share of the least drive scale `s` that its objective's torque
+/// term `ε ∫|ū|²` may take where the drive is saturated throughout:
+/// `ε ū_lim² T̄ = LEAST_DRIVE_WEIGHT` (`ū_lim` the torque limit, else the
+/// momentum-rate limit). Why: the term makes the minimiser unique (without
+/// it the control is free wherever the scale is not active), and at this
+/// weight the term is about 1e-5 of `s`, a hundredth of the margin by
+/// which `s` must exceed 1 to count ([`crate::pipeline::drive::ABOVE_LIMIT`]).
+pub const LEAST_DRIVE_WEIGHT: f64 = 1e-5;
+
+/// The torque weight `ε` of the least-drive objective of `p`
+/// ([`LEAST_DRIVE_WEIGHT`]); nondimensional.
+fn least_drive_weight(p: &Problem, units: &Units) -> f64 {
+    let c = &p.constraints;
+    let limit_nm = c.torque_max_nm.or(c.momentum_rate_max_nm).unwrap_or(0.0);
+    let u_lim = limit_nm / units.torque_nm();
+    let t_end = p.maneuver.duration_s / units.time_s();
+    if u_lim > 0.0 {
+        LEAST_DRIVE_WEIGHT / (u_lim * u_lim * t_end)
+    } else {
+        LEAST_DRIVE_WEIGHT
     }
 }
 
@@ -190,7 +224,8 @@ fn boundary_conditions(ocp: &mut ZpmProblem, p: &Problem, units: &Units, sense: 
 }
 
 /// The cones: `|σ| ≤ σ_max`, `|h̄| ≤ p̄` for the peak objective, the
-/// hardware momentum limit and the torque limit when set.
+/// hardware momentum limit and the torque limit when set (scaled by the
+/// parameter `s` with the least-drive objective).
 fn cones(p: &Problem, units: &Units, limit: Option<f64>) -> Vec<SecondOrderCone> {
     let c = &p.constraints;
     let hbar = units.momentum_nms();
@@ -212,8 +247,14 @@ fn cones(p: &Problem, units: &Units, limit: Option<f64>) -> Vec<SecondOrderCone>
         });
     }
     if let Some(umax) = c.torque_max_nm {
+        let u_lim = umax / units.torque_nm();
         cones.push(SecondOrderCone {
-            t: Affine::constant(umax / units.torque_nm()),
+            // With the least-drive objective the limit is `s ū_max`.
+            t: if p.objective == ObjectiveKind::LeastDriveScale {
+                Affine::new(vec![(12, u_lim)], 0.0)
+            } else {
+                Affine::constant(u_lim)
+            },
             v: vec![Affine::var(9), Affine::var(10), Affine::var(11)],
         });
     }

@@ -106,7 +106,7 @@ pub(crate) fn settle_by_floor(
              (no path exists); solving the minimum peak without it"
         );
     }
-    let (mut m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known)?;
+    let (mut m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known, p.time_limit_s)?;
     m.limit_check = Some(LimitCheck {
         limit_nms: limit,
         limited_status: SolveStatus::BelowMomentumFloor,
@@ -126,25 +126,24 @@ pub(crate) fn settle_by_floor(
     Ok(m)
 }
 
-/// The minimum-peak problem of `p` solved from `first`, or `known` when the
-/// caller has it; with the wall time spent on it (s) and its optimised
-/// peak `p*` (N·m·s) when it converged and verified.
+/// The minimum-peak problem of `p` solved from `first` within `budget_s`
+/// (s, what is left of the solve's budget), or `known` when the caller has
+/// it; with the wall time spent on it (s) and its optimised peak `p*`
+/// (N·m·s) when it converged and verified.
 fn minimum_peak(
     p: &Problem,
     first: &Mesh,
     verbose: bool,
     threads: usize,
     known: Option<Solve>,
+    budget_s: f64,
 ) -> Result<(Solve, f64, Option<f64>), SolverError> {
     let (m, spent_s) = match known {
         Some(m) => (m, 0.0),
         None => {
-            let m = run_on(
-                minimum_peak_problem(p),
-                Some(first.clone()),
-                verbose,
-                threads,
-            )?;
+            let mut free = minimum_peak_problem(p);
+            free.time_limit_s = budget_s;
+            let m = run_on(free, Some(first.clone()), verbose, threads)?;
             let t = m.time_s;
             (m, t)
         }
@@ -157,11 +156,15 @@ fn minimum_peak(
 }
 
 /// Whether `r` leaves a limit to be settled: it ended with neither a
-/// verified optimum nor a spent budget.
-fn unsettled(r: &Solve, settings: &Settings) -> bool {
+/// verified optimum, nor drive limits shown too tight
+/// ([`crate::pipeline::drive`]), nor a spent budget.
+pub(crate) fn unsettled(r: &Solve, settings: &Settings) -> bool {
     let cut = matches!(
         r.status,
-        SolveStatus::Converged | SolveStatus::Interrupted | SolveStatus::TimeLimit
+        SolveStatus::Converged
+            | SolveStatus::Interrupted
+            | SolveStatus::TimeLimit
+            | SolveStatus::DriveAboveLimit
     );
     !cut && settings.budget_spent().is_none()
 }
@@ -207,7 +210,9 @@ pub fn settle(
             r.status
         );
     }
-    let (m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known)?;
+    let budget_s = crate::pipeline::drive::remaining_s(p, settings);
+    let (m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known, budget_s)?;
+    let limited_s = r.time_s;
     let mut check = LimitCheck {
         limit_nms: limit,
         limited_status: r.status,
@@ -246,7 +251,9 @@ pub fn settle(
         LimitOutcome::Resolved if status != SolveStatus::Converged => LimitOutcome::Undecided,
         d => d,
     };
-    out.time_s += check.time_s;
+    // Every solve's time once: the limited one, the minimum peak's, any
+    // re-solve's.
+    out.time_s = limited_s + check.time_s;
     if check.outcome != LimitOutcome::Undecided {
         // The answer is read as the limited problem's.
         out.problem = p.clone();
@@ -272,7 +279,11 @@ pub fn decide(p_star: Option<f64>, limit: f64, peak_objective: bool) -> LimitOut
 
 /// The limited problem `p` solved from the minimum-peak solve `m` (a
 /// feasible start) on `m`'s final mesh, then refined.
-fn resolve_from(p: &Problem, m: &Solve, settings: &Settings) -> Result<Solve, SolverError> {
+pub(crate) fn resolve_from(
+    p: &Problem,
+    m: &Solve,
+    settings: &Settings,
+) -> Result<Solve, SolverError> {
     let start = m.starts.iter().find(|s| s.chosen).map_or(
         ocp::Start {
             guess: ocp::GuessKind::SmoothEigenAxis,

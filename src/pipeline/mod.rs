@@ -4,6 +4,7 @@
 //! the continuous problem ([`refine`]).
 
 pub mod dense;
+pub mod drive;
 pub mod interrupt;
 pub mod limit;
 pub mod mirror;
@@ -57,6 +58,9 @@ pub struct Solve {
     /// How a momentum limit was settled by the minimum-peak problem, when
     /// the limited solve left it open ([`limit`]).
     pub limit_check: Option<limit::LimitCheck>,
+    /// How the drive limits were settled by their least scale, when the
+    /// limited solve left them open ([`drive`]).
+    pub drive_check: Option<drive::DriveCheck>,
     /// When conservation contradicts the fixed final CMG momentum
     /// (status [`SolveStatus::FinalMomentumUnreachable`]): how the solve
     /// with that momentum free, whose path is reported, ended.
@@ -174,6 +178,7 @@ fn run_knowing(
     r.time_s += before_s - own;
     r.starts = records;
     r.steering = steering;
+    let r = drive::settle(&p, &first, r, &settings, verbose, threads)?;
     let mut r = limit::settle(&p, &first, r, &settings, verbose, threads, minimum)?;
     explain_miss(&mut r, &settings);
     Ok(r)
@@ -382,6 +387,7 @@ fn assess(p: &Problem, plan: Plan, settings: &Settings) -> Solve {
         mesh_history: Vec::new(),
         steering: Vec::new(),
         limit_check: None,
+        drive_check: None,
         free_final_status: None,
     }
 }

@@ -46,7 +46,8 @@ impl Plan {
         Ok(Self { zocp, solution })
     }
 
-    /// Objective in SI (N·m·s for peak-momentum, else the integral's units).
+    /// Objective in SI (N·m·s for peak-momentum, dimensionless for the
+    /// least drive scale, else the integral's units).
     pub fn objective_si(&self) -> f64 {
         let u = &self.zocp.units;
         let nd = self.solution.objective;
@@ -55,6 +56,7 @@ impl Plan {
             ObjectiveKind::PeakSquaredEnergy => nd * u.torque_nm().powi(2) / u.n_rad_s,
             ObjectiveKind::MomentumEnergy => nd * u.momentum_nms().powi(2) * u.time_s(),
             ObjectiveKind::TorqueEnergy => nd * u.torque_nm().powi(2) * u.time_s(),
+            ObjectiveKind::LeastDriveScale => nd,
         }
     }
 

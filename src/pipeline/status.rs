@@ -20,6 +20,12 @@ pub enum SolveStatus {
     /// verified) needs more momentum than the limit: no path within it
     /// was found, and the path reported is that optimum.
     PeakAboveLimit,
+    /// The drive limits (`|u| ≤ u_max`, `|ḣ| ≤ ḣ_max`) are too tight for the
+    /// turn: the least scale `s*` of them at which it has a path (converged
+    /// and verified, without the momentum limit) is above 1; no path within
+    /// them was found, and the path reported is that least-scale optimum
+    /// ([`crate::pipeline::drive`]).
+    DriveAboveLimit,
     /// The momentum limit is below the momentum floor that conservation of
     /// angular momentum proves every path needs
     /// ([`crate::analysis::bounds::MomentumFloor`]): no path exists, and
@@ -91,6 +97,7 @@ impl SolveStatus {
             SolveStatus::MeshBudget => "mesh-budget",
             SolveStatus::SubproblemInfeasible => "subproblem-infeasible",
             SolveStatus::PeakAboveLimit => "peak-above-limit",
+            SolveStatus::DriveAboveLimit => "drive-above-limit",
             SolveStatus::BelowMomentumFloor => "below-momentum-floor",
             SolveStatus::FinalMomentumUnreachable => "final-momentum-unreachable",
             SolveStatus::IterationLimit => "iteration-limit",
@@ -125,15 +132,16 @@ impl SolveStatus {
     }
 
     /// Whether the solve ended the search: a verified optimum, an
-    /// infeasible subproblem, a minimum peak above the limit, a limit
-    /// below the momentum floor, or a final momentum that conservation
-    /// contradicts.
+    /// infeasible subproblem, a minimum peak above the limit, drive limits
+    /// below the least scale the turn needs, a limit below the momentum
+    /// floor, or a final momentum that conservation contradicts.
     pub fn is_final(self) -> bool {
         matches!(
             self,
             SolveStatus::Converged
                 | SolveStatus::SubproblemInfeasible
                 | SolveStatus::PeakAboveLimit
+                | SolveStatus::DriveAboveLimit
                 | SolveStatus::BelowMomentumFloor
                 | SolveStatus::FinalMomentumUnreachable
         )

@@ -269,6 +269,13 @@ pub enum ObjectiveKind {
     MomentumEnergy,
     /// `∫|u|² dt`.
     TorqueEnergy,
+    /// `s + w_u ∫|u|² dt` with the drive limits scaled by `s`
+    /// (`|u| ≤ s u_max`, `|ḣ| ≤ s ḣ_max`): the least scale of the torque
+    /// and momentum-rate limits at which the turn has a path. Never read
+    /// from a file: the pipeline's drive check poses it
+    /// (`crate::pipeline::drive`).
+    #[serde(skip)]
+    LeastDriveScale,
 }
 
 /// `objective`.

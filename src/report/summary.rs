@@ -66,6 +66,7 @@ pub fn solver_json(r: &Solve) -> serde_json::Value {
         "starts": r.starts,
         "steering": r.steering,
         "limit_check": r.limit_check,
+        "drive_check": r.drive_check,
         "final_momentum_check": final_momentum_json(r),
         "timing_s": {
             "derivatives": s.timing.derivatives,
@@ -113,6 +114,15 @@ fn headline(r: &Solve) -> String {
              (converged, verified; the path below) needs {:.3} N·m·s",
             r.plan.zocp.momentum_limit_nms.unwrap_or(f64::NAN),
             r.plan.optimised_peak_nms().unwrap_or(f64::NAN)
+        ),
+        SolveStatus::DriveAboveLimit => format!(
+            "no path within the drive limits ({}): the least scale of them at which the turn has \
+             a path is {:.4} (converged, verified, without the momentum limit; the path below)",
+            drive_limits(r, 1.0),
+            r.drive_check
+                .as_ref()
+                .and_then(|c| c.least_scale)
+                .unwrap_or(f64::NAN)
         ),
         SolveStatus::BelowMomentumFloor => {
             let f = floor(r);
@@ -167,6 +177,22 @@ fn headline(r: &Solve) -> String {
     }
 }
 
+/// The problem's drive limits, each scaled by `scale`, in words.
+fn drive_limits(r: &Solve, scale: f64) -> String {
+    let c = &r.problem.constraints;
+    let torque = c
+        .torque_max_nm
+        .map(|u| format!("|u| ≤ {:.3} N·m", scale * u));
+    let rate = c
+        .momentum_rate_max_nm
+        .map(|m| format!("|dh/dt| ≤ {:.3} N·m", scale * m));
+    torque
+        .into_iter()
+        .chain(rate)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The momentum floor of the solve's problem.
 fn floor(r: &Solve) -> crate::analysis::bounds::MomentumFloor {
     r.momentum_floor()
@@ -185,6 +211,7 @@ fn hardware(r: &Solve) -> Option<String> {
         SolveStatus::Converged => "a ZPM path exists (the path below)",
         SolveStatus::SubproblemInfeasible => "no path found (subproblem proven infeasible)",
         SolveStatus::PeakAboveLimit => "no path: the minimum peak exceeds the limit",
+        SolveStatus::DriveAboveLimit => "no path: the drive limits are below what the turn needs",
         SolveStatus::BelowMomentumFloor => {
             let f = floor(r);
             &format!(
@@ -356,7 +383,25 @@ fn solver_lines(r: &Solve) -> String {
     t += &steer_lines(r);
     t += &history_lines(r);
     t += &limit_line(r);
+    t += &drive_line(r);
     t
+}
+
+/// How the drive limits were settled, when the limited solve left them
+/// open.
+fn drive_line(r: &Solve) -> String {
+    let Some(c) = &r.drive_check else {
+        return String::new();
+    };
+    let found = c.least_scale.map_or_else(
+        || "undecided".to_string(),
+        |s| format!("s* = {s:.4} ({})", drive_limits(r, s)),
+    );
+    format!(
+        "  drive check         within the limits the solve ended {}; least scale of the limits: \
+         {}, {} ({:?}), {:.3} s\n",
+        c.limited_status, c.least_scale_status, found, c.outcome, c.time_s
+    )
 }
 
 /// How the momentum limit was settled, when the limited solve left it open.

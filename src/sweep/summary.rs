@@ -134,6 +134,11 @@ fn cause_of(r: &CaseRecord) -> String {
         "peak-above-limit" => {
             "no path: the minimum peak without the limit (verified) exceeds it".into()
         }
+        "drive-above-limit" => {
+            "no path: the least scale of the torque and momentum-rate limits at which the turn \
+             has a path (verified) is above 1"
+                .into()
+        }
         "below-momentum-floor" => {
             "no path: the limit is below the momentum floor (a proof; docs/model.md §6)".into()
         }
