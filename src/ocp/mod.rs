@@ -159,13 +159,14 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
     }
 }
 
-/// The share of the least drive scale `s` that its objective's torque
-/// term `ε ∫|ū|²` may take where the drive is saturated throughout:
+/// The least-drive objective's torque weight in units of the drive:
 /// `ε ū_lim² T̄ = LEAST_DRIVE_WEIGHT` (`ū_lim` the torque limit, else the
-/// momentum-rate limit). Why: the term makes the minimiser unique (without
-/// it the control is free wherever the scale is not active), and at this
-/// weight the term is about 1e-5 of `s`, a hundredth of the margin by
-/// which `s` must exceed 1 to count ([`crate::pipeline::drive::ABOVE_LIMIT`]).
+/// momentum-rate limit), so that where the torque is saturated at `s ū_lim`
+/// throughout the term `ε ∫|ū|²` is `1e-5 s²`, a share `1e-5 s` of `s`.
+/// Why: the term makes the minimiser unique (without it the control is
+/// free wherever the scale is not active), and near `s = 1` its share is a
+/// hundredth of the margin by which `s` must exceed 1 to count
+/// ([`crate::pipeline::drive::ABOVE_LIMIT`]).
 pub const LEAST_DRIVE_WEIGHT: f64 = 1e-5;
 
 /// The torque weight `ε` of the least-drive objective of `p`

@@ -11,8 +11,9 @@
 //! least-scale problem always has a feasible point (a large enough `s`),
 //! and its optimum `s*` answers the question. If `s* > 1`, no path of that
 //! basin keeps within the limits, and `s*` says by how much they would
-//! have to grow. If `s* ≤ 1`, its path keeps within them: the limited
-//! problem is solved again from it.
+//! have to grow. If `s* ≤ 1`, its path keeps within them (not
+//! necessarily within the momentum limit): the limited problem is solved
+//! again from it.
 
 use serde::Serialize;
 use zpm_solver::{Mesh, Settings, SolverError};
@@ -22,9 +23,9 @@ use crate::pipeline::{Solve, SolveStatus, limit, refine, run_on};
 use crate::problem::{ObjectiveKind, Problem};
 
 /// Relative margin by which `s*` must exceed 1 to count as above the
-/// limits: a hundred times the least-scale objective's torque term
-/// ([`ocp::LEAST_DRIVE_WEIGHT`]), and the 0.1 % within which the tool
-/// holds a peak to its bound elsewhere.
+/// limits: near `s = 1`, a hundred times the share of `s` that the
+/// least-scale objective's torque term takes ([`ocp::LEAST_DRIVE_WEIGHT`]),
+/// and the 0.1 % within which the tool holds a peak to its bound elsewhere.
 pub const ABOVE_LIMIT: f64 = 1e-3;
 
 /// What settling the drive limits did.
@@ -92,7 +93,8 @@ pub(crate) fn remaining_s(p: &Problem, settings: &Settings) -> f64 {
             d.saturating_duration_since(std::time::Instant::now())
                 .as_secs_f64()
         })
-        .clamp(1e-3, p.time_limit_s)
+        .max(1e-3)
+        .min(p.time_limit_s)
 }
 
 /// Whether `r` ended without a path of its transcription: its SQP did not
@@ -173,7 +175,7 @@ pub fn settle(
             m
         }
         DriveOutcome::Resolved => {
-            let s = limit::resolve_from(p, &m, settings)?;
+            let s = limit::resolve_from(p, &m, settings, true)?;
             check.time_s += s.time_s;
             total_s += s.time_s;
             if s.status == SolveStatus::Converged {
@@ -182,6 +184,13 @@ pub fn settle(
             } else {
                 r
             }
+        }
+        // A budget cut or an interrupt of the least-scale solve is the
+        // answer's: the limits were not settled for want of time.
+        DriveOutcome::Undecided if m.status.is_cut_short() => {
+            let mut r = r;
+            r.status = m.status;
+            r
         }
         DriveOutcome::Undecided => r,
     };

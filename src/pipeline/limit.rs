@@ -106,7 +106,8 @@ pub(crate) fn settle_by_floor(
              (no path exists); solving the minimum peak without it"
         );
     }
-    let (mut m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known, p.time_limit_s)?;
+    let (mut m, spent_s, p_star) =
+        minimum_peak(p, first, verbose, threads, known, (p.time_limit_s, false))?;
     m.limit_check = Some(LimitCheck {
         limit_nms: limit,
         limited_status: SolveStatus::BelowMomentumFloor,
@@ -127,23 +128,29 @@ pub(crate) fn settle_by_floor(
 }
 
 /// The minimum-peak problem of `p` solved from `first` within `budget_s`
-/// (s, what is left of the solve's budget), or `known` when the caller has
-/// it; with the wall time spent on it (s) and its optimised peak `p*`
-/// (N·m·s) when it converged and verified.
+/// (s, what is left of the solve's budget), without a drive check of its
+/// own when `drive_checked` (`p`'s ran, on the same least-scale problem),
+/// or `known` when the caller has it; with the wall time spent on it (s)
+/// and its optimised peak `p*` (N·m·s) when it converged and verified.
 fn minimum_peak(
     p: &Problem,
     first: &Mesh,
     verbose: bool,
     threads: usize,
     known: Option<Solve>,
-    budget_s: f64,
+    (budget_s, drive_checked): (f64, bool),
 ) -> Result<(Solve, f64, Option<f64>), SolverError> {
     let (m, spent_s) = match known {
         Some(m) => (m, 0.0),
         None => {
             let mut free = minimum_peak_problem(p);
             free.time_limit_s = budget_s;
-            let m = run_on(free, Some(first.clone()), verbose, threads)?;
+            let first = Some(first.clone());
+            let m = if drive_checked {
+                crate::pipeline::run_without_drive_check(free, first, verbose, threads)?
+            } else {
+                run_on(free, first, verbose, threads)?
+            };
             let t = m.time_s;
             (m, t)
         }
@@ -210,9 +217,13 @@ pub fn settle(
             r.status
         );
     }
-    let budget_s = crate::pipeline::drive::remaining_s(p, settings);
-    let (m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known, budget_s)?;
+    let budget = (
+        crate::pipeline::drive::remaining_s(p, settings),
+        r.drive_check.is_some(),
+    );
+    let (m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known, budget)?;
     let limited_s = r.time_s;
+    let drive_check = r.drive_check.clone();
     let mut check = LimitCheck {
         limit_nms: limit,
         limited_status: r.status,
@@ -233,7 +244,7 @@ pub fn settle(
         LimitOutcome::Above => (m, SolveStatus::PeakAboveLimit),
         LimitOutcome::Inactive => (m, SolveStatus::Converged),
         LimitOutcome::Resolved => {
-            let s = resolve_from(p, &m, settings)?;
+            let s = resolve_from(p, &m, settings, false)?;
             check.time_s += s.time_s;
             if s.status == SolveStatus::Converged {
                 (s, SolveStatus::Converged)
@@ -241,6 +252,12 @@ pub fn settle(
                 let st = r.status;
                 (r, st)
             }
+        }
+        // A budget cut or an interrupt of the minimum-peak solve is the
+        // answer's: the limit was not settled for want of time.
+        LimitOutcome::Undecided if m.status.is_cut_short() => {
+            let st = m.status;
+            (r, st)
         }
         LimitOutcome::Undecided | LimitOutcome::BelowFloor => {
             let st = r.status;
@@ -261,6 +278,8 @@ pub fn settle(
     }
     out.status = status;
     out.limit_check = Some(check);
+    // The limited solve's drive check stays in the answer.
+    out.drive_check = out.drive_check.take().or(drive_check);
     Ok(out)
 }
 
@@ -278,11 +297,14 @@ pub fn decide(p_star: Option<f64>, limit: f64, peak_objective: bool) -> LimitOut
 }
 
 /// The limited problem `p` solved from the minimum-peak solve `m` (a
-/// feasible start) on `m`'s final mesh, then refined.
+/// feasible start) on `m`'s final mesh, then refined; with the peak
+/// parameter started at `m`'s path's peak when `peak_from_path` (`m`'s
+/// parameter is not a peak), else at `m`'s parameter.
 pub(crate) fn resolve_from(
     p: &Problem,
     m: &Solve,
     settings: &Settings,
+    peak_from_path: bool,
 ) -> Result<Solve, SolverError> {
     let start = m.starts.iter().find(|s| s.chosen).map_or(
         ocp::Start {
@@ -291,11 +313,17 @@ pub(crate) fn resolve_from(
         },
         |s| s.start,
     );
-    let guess = m
+    let mut guess = m
         .plan
         .solution
         .as_guess()
         .unwrap_or_else(|| ocp::guess(p, &ocp::Units::of(p), start.guess, start.sense));
+    if peak_from_path {
+        // `m`'s parameter means something else (the least drive scale):
+        // the peak starts at the path's own.
+        let peak = m.plan.peak_nodes_nms() / m.plan.zocp.units.momentum_nms();
+        guess.params = vec![if p.objective.has_peak() { peak } else { 0.0 }];
+    }
     let mesh = m.plan.zocp.mesh.clone();
     let first = run_from(p, Some(mesh), start.sense, guess, settings)?;
     if p.refine {

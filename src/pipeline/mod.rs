@@ -90,7 +90,22 @@ pub fn run_on(
     verbose: bool,
     threads: usize,
 ) -> Result<Solve, SolverError> {
-    run_knowing(p, mesh, verbose, threads, None)
+    run_knowing(p, mesh, verbose, threads, None, true)
+}
+
+/// [`run_on`] without the drive check ([`drive::settle`]): for the
+/// minimum-peak solve of a problem whose own drive check already ran,
+/// whose least-scale problem would be the same one again.
+///
+/// # Errors
+/// As [`run`].
+pub(crate) fn run_without_drive_check(
+    p: Problem,
+    mesh: Option<Mesh>,
+    verbose: bool,
+    threads: usize,
+) -> Result<Solve, SolverError> {
+    run_knowing(p, mesh, verbose, threads, None, false)
 }
 
 /// [`run`] with the answer of `p`'s minimum-peak problem at hand
@@ -100,16 +115,18 @@ pub fn run_on(
 /// # Errors
 /// As [`run`].
 pub fn run_with_minimum_peak(p: Problem, minimum: Solve) -> Result<Solve, SolverError> {
-    run_knowing(p, None, false, parallelism(), Some(minimum))
+    run_knowing(p, None, false, parallelism(), Some(minimum), true)
 }
 
-/// [`run_on`], the limit settled by `minimum` when given.
+/// [`run_on`], the limit settled by `minimum` when given, the drive limits
+/// by their least scale when `drive_check`.
 fn run_knowing(
     p: Problem,
     mesh: Option<Mesh>,
     verbose: bool,
     threads: usize,
     minimum: Option<Solve>,
+    drive_check: bool,
 ) -> Result<Solve, SolverError> {
     let mut settings = ocp::settings(&p, verbose);
     settings.deadline =
@@ -178,7 +195,11 @@ fn run_knowing(
     r.time_s += before_s - own;
     r.starts = records;
     r.steering = steering;
-    let r = drive::settle(&p, &first, r, &settings, verbose, threads)?;
+    let r = if drive_check {
+        drive::settle(&p, &first, r, &settings, verbose, threads)?
+    } else {
+        r
+    };
     let mut r = limit::settle(&p, &first, r, &settings, verbose, threads, minimum)?;
     explain_miss(&mut r, &settings);
     Ok(r)
@@ -212,7 +233,7 @@ fn settle_by_conservation(
     }
     let mut free = p.clone();
     free.maneuver.h_final_nms = None;
-    let mut r = run_knowing(free, Some(first), verbose, threads, None)?;
+    let mut r = run_knowing(free, Some(first), verbose, threads, None, true)?;
     // The answer is read as the problem's own.
     r.problem = p;
     if r.status != SolveStatus::Interrupted {

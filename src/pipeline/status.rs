@@ -111,6 +111,11 @@ impl SolveStatus {
         }
     }
 
+    /// Whether the budget ran out or the user interrupted the solve.
+    pub fn is_cut_short(self) -> bool {
+        matches!(self, SolveStatus::TimeLimit | SolveStatus::Interrupted)
+    }
+
     /// Whether the SQP itself converged (verified or not).
     pub fn sqp_converged(self) -> bool {
         matches!(
