@@ -20,7 +20,9 @@ use crate::problem::Problem;
 /// The tightest tolerance a failed verification may push the refinement to.
 pub const MIN_TOLERANCE: f64 = 1e-11;
 
-/// Meshes solved at most: a bound on the loop whatever the estimates say.
+/// Meshes refined from the first at most: a bound on the loop whatever the
+/// estimates say (the last one's estimates still decide whether it is
+/// mesh-converged).
 pub const MAX_MESH_ITERATIONS: usize = 16;
 
 /// Relative amount by which the dense or propagated peak may exceed the
@@ -203,14 +205,14 @@ pub fn refine(
     let mut warm = false;
     let mut total_s = 0.0;
     let mut status = None;
-    let mut recorded = false;
     // The latest mesh before the current one whose path flies.
     let mut last_flown: Option<Solve> = None;
-    for _ in 0..MAX_MESH_ITERATIONS {
+    // One pass per mesh solved; the last decides on its mesh but solves
+    // no further one, so a last mesh that meets the tolerances converged.
+    for refined in 0..=MAX_MESH_ITERATIONS {
         total_s += current.time_s;
         let errors = zpm_solver::estimate(&current.plan.zocp.ocp, &current.plan.solution);
         history.push(iteration(&current, &errors, ph.tolerance, warm));
-        recorded = true;
         // A stall is refined while its mesh is too coarse, and keeps its
         // status otherwise.
         let stalled = !current.status.sqp_converged();
@@ -231,23 +233,13 @@ pub fn refine(
                 d => break d,
             }
         };
+        let last = refined == MAX_MESH_ITERATIONS;
         let next = match decision {
-            MeshDecision::Refine(next) => next,
-            _ if stalled => break,
-            MeshDecision::Converged => {
-                status = Some(if flown {
-                    SolveStatus::Converged
-                } else {
-                    SolveStatus::NotVerified
-                });
-                break;
-            }
-            MeshDecision::Budget(_) => {
-                status = Some(if flown {
-                    SolveStatus::MeshBudget
-                } else {
-                    SolveStatus::NotVerified
-                });
+            MeshDecision::Refine(next) if !last => next,
+            d => {
+                if !stalled {
+                    status = Some(mesh_end(&d, flown));
+                }
                 break;
             }
         };
@@ -264,23 +256,7 @@ pub fn refine(
         if flown {
             last_flown = Some(previous);
         }
-        recorded = false;
         warm = !fresh;
-    }
-    if !recorded {
-        // The loop bound was reached: the last mesh solved is the answer,
-        // so it is recorded and timed like the others.
-        total_s += current.time_s;
-        let errors = zpm_solver::estimate(&current.plan.zocp.ocp, &current.plan.solution);
-        history.push(iteration(&current, &errors, ph.tolerance, warm));
-    }
-    if status.is_none() && current.status.sqp_converged() {
-        // The loop bound was reached on a converged mesh.
-        status = Some(if flies(&current) {
-            SolveStatus::MeshBudget
-        } else {
-            SolveStatus::NotVerified
-        });
     }
     if let Some(flyable) = last_flown.filter(|_| ends_unflown(&current)) {
         // The refinement ended on a mesh without a flyable path (a budget
@@ -295,6 +271,18 @@ pub fn refine(
     current.time_s = total_s;
     current.mesh_history = history;
     Ok(current)
+}
+
+/// The status a refinement ends with on a mesh whose SQP converged and
+/// whose decision is `decision` (`Refine` here: the mesh bound is reached):
+/// mesh-converged and flown is `converged`; out of nodes or meshes and
+/// flown is `mesh-budget`; not flown is `not-verified`.
+fn mesh_end(decision: &MeshDecision, flown: bool) -> SolveStatus {
+    match decision {
+        _ if !flown => SolveStatus::NotVerified,
+        MeshDecision::Converged => SolveStatus::Converged,
+        MeshDecision::Budget(_) | MeshDecision::Refine(_) => SolveStatus::MeshBudget,
+    }
 }
 
 /// The record of one mesh.
@@ -356,6 +344,28 @@ mod tests {
     use super::*;
     use crate::ocp::{GuessKind, Sense, Units};
     use zpm_solver::Interrupt;
+
+    /// The last mesh's own decision gives the end: mesh-converged there is
+    /// converged, a mesh still to refine is out of meshes.
+    #[test]
+    fn the_last_mesh_decides_its_own_status() {
+        let mesh = zpm_solver::Mesh::uniform(2, 5);
+        assert_eq!(
+            mesh_end(&MeshDecision::Converged, true),
+            SolveStatus::Converged
+        );
+        let refine = MeshDecision::Refine(mesh.clone());
+        assert_eq!(mesh_end(&refine, true), SolveStatus::MeshBudget);
+        assert_eq!(
+            mesh_end(&MeshDecision::Budget(mesh), true),
+            SolveStatus::MeshBudget
+        );
+        assert_eq!(
+            mesh_end(&MeshDecision::Converged, false),
+            SolveStatus::NotVerified
+        );
+        assert_eq!(mesh_end(&refine, false), SolveStatus::NotVerified);
+    }
 
     /// A cut mesh solve is not restarted once the budget is spent: it keeps
     /// its own residuals, iterations and log, with the budget's status.

@@ -43,8 +43,11 @@ pub const MAX_SEGMENT_ORBIT_RAD: f64 = 0.85;
 pub const DEFAULT_ERROR_TOLERANCE: f64 = 1e-6;
 /// Range of `transcription.error_tolerance`.
 pub const ERROR_TOLERANCE_RANGE: (f64, f64) = (1e-10, 1e-2);
-/// Default `transcription.max_nodes`, at least.
-pub const DEFAULT_MAX_NODES: usize = 400;
+/// Default `transcription.max_nodes`, at least. Why this many: momentum-
+/// energy turns held by a momentum-rate limit at their ends needed 500–900
+/// nodes to meet 1e-6, and a warm-started mesh of 1000 nodes still solves
+/// in seconds.
+pub const DEFAULT_MAX_NODES: usize = 1000;
 /// Default `transcription.max_nodes` over the first mesh's nodes, when
 /// more than [`DEFAULT_MAX_NODES`] (capped at [`MAX_NODES_LIMIT`]).
 pub const MAX_NODES_PER_FIRST_MESH: usize = 10;

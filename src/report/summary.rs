@@ -102,12 +102,10 @@ fn headline(r: &Solve) -> String {
         }
         SolveStatus::MeshBudget => format!(
             "converged and verified by propagation, but NOT mesh-converged: the refinement's \
-             budget (transcription.max_nodes {}, at most {} meshes) ran out with a segment's \
-             collocation error {:.1e} above the tolerance {:.0e}",
+             budget (transcription.max_nodes {}, at most {} meshes after the first) ran out with {}",
             r.problem.max_nodes,
             crate::pipeline::refine::MAX_MESH_ITERATIONS,
-            last_mesh_error(r),
-            r.answer_mesh().map_or(f64::NAN, |m| m.tolerance)
+            unmet_tolerance(r)
         ),
         SolveStatus::PeakAboveLimit => format!(
             "no path within the momentum limit {:.3} N·m·s: the minimum-peak optimum without it \
@@ -201,6 +199,26 @@ fn floor(r: &Solve) -> crate::analysis::bounds::MomentumFloor {
 /// The largest segment error of the path's mesh (NaN without a history).
 fn last_mesh_error(r: &Solve) -> f64 {
     r.answer_mesh().map_or(f64::NAN, |m| m.max_error)
+}
+
+/// What the answer's mesh leaves unmet: its collocation error above the
+/// tolerance, or else its excess between the nodes above the allowed one.
+fn unmet_tolerance(r: &Solve) -> String {
+    let Some(m) = r.answer_mesh() else {
+        return "no mesh recorded".to_string();
+    };
+    let excess_tolerance = crate::pipeline::refine::ph_settings(&r.problem).excess_tolerance;
+    if m.max_error > m.tolerance || m.max_excess <= excess_tolerance {
+        format!(
+            "a segment's collocation error {:.1e} above the tolerance {:.0e}",
+            m.max_error, m.tolerance
+        )
+    } else {
+        format!(
+            "a cone or path limit exceeded between the nodes by {:.1e} (at most {:.0e} allowed)",
+            m.max_excess, excess_tolerance
+        )
+    }
 }
 
 /// The hardware verdict when the problem names `cmg.h0_Nms`.
