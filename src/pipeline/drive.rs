@@ -19,7 +19,7 @@ use serde::Serialize;
 use zpm_solver::{Mesh, Settings, SolverError};
 
 use crate::ocp;
-use crate::pipeline::{Solve, SolveStatus, limit, refine, run_on};
+use crate::pipeline::{Solve, SolveStatus, limit, refine, remaining_s, run_on};
 use crate::problem::{ObjectiveKind, Problem};
 
 /// Relative margin by which `s*` must exceed 1 to count as above the
@@ -83,18 +83,6 @@ fn least_drive_problem(p: &Problem, settings: &Settings) -> Problem {
     q.constraints.momentum_max_nms = None;
     q.time_limit_s = remaining_s(p, settings);
     q
-}
-
-/// What is left of `p`'s time budget under `settings`' deadline (s).
-pub(crate) fn remaining_s(p: &Problem, settings: &Settings) -> f64 {
-    settings
-        .deadline
-        .map_or(p.time_limit_s, |d| {
-            d.saturating_duration_since(std::time::Instant::now())
-                .as_secs_f64()
-        })
-        .max(1e-3)
-        .min(p.time_limit_s)
 }
 
 /// Whether `r` ended without a path of its transcription: its SQP did not

@@ -218,7 +218,7 @@ pub fn settle(
         );
     }
     let budget = (
-        crate::pipeline::drive::remaining_s(p, settings),
+        crate::pipeline::remaining_s(p, settings),
         r.drive_check.is_some(),
     );
     let (m, spent_s, p_star) = minimum_peak(p, first, verbose, threads, known, budget)?;

@@ -79,6 +79,18 @@ pub fn run(p: Problem, mesh: Option<Mesh>, verbose: bool) -> Result<Solve, Solve
     run_on(p, mesh, verbose, threads)
 }
 
+/// What is left of `p`'s time budget under `settings`' deadline (s).
+pub(crate) fn remaining_s(p: &Problem, settings: &Settings) -> f64 {
+    settings
+        .deadline
+        .map_or(p.time_limit_s, |d| {
+            d.saturating_duration_since(std::time::Instant::now())
+                .as_secs_f64()
+        })
+        .max(1e-3)
+        .min(p.time_limit_s)
+}
+
 /// [`run`] with its starts on `threads` threads (a sweep runs several
 /// solves at once, one thread each).
 ///
