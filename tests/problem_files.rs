@@ -108,6 +108,8 @@ const MALFORMED: &[(&str, &str)] = &[
         "torque_weight_with_energy",
         "objective.torque_weight_per_Nm",
     ),
+    ("torque_weight_s2_with_peak", "objective.torque_weight_s2"),
+    ("torque_weight_s2_negative", "objective.torque_weight_s2"),
 ];
 
 #[test]

@@ -1,6 +1,7 @@
 //! Verification of long gravity-gradient maneuvers, whose open-loop flight
 //! is unstable: a path that flies, the open-loop amplification of one that
-//! misses, and the problem-file warning for an objective no mesh resolves.
+//! misses, the problem-file warning for an objective no mesh resolves, and
+//! the torque term that regularises `momentum-energy`.
 
 mod common;
 use common::zpm;
@@ -121,5 +122,93 @@ fn momentum_energy_without_a_torque_limit_warns() {
         !limited.warnings.iter().any(|w| w.contains("torque_max_Nm")),
         "{:?}",
         limited.warnings
+    );
+}
+
+/// A 90° yaw of the paper's station minimising `∫|h|² dt` under
+/// `|ḣ| ≤ 52.6 N·m`, with `extra` keys in its `objective`: the exit code
+/// and the trajectory file.
+fn momentum_energy_yaw(name: &str, extra: &str) -> (Option<i32>, serde_json::Value) {
+    let text = format!(
+        r#"{{"orbit": {{"rate_rad_s": 0.0011}},
+            "station": {{"inertia_kg_m2": [3e6, 5e6, 8e6]}},
+            "maneuver": {{"axis": "yaw", "angle_deg": 90, "duration_s": 6000}},
+            "objective": {{"kind": "momentum-energy"{extra}}},
+            "constraints": {{"momentum_rate_max_Nm": 52.6}}}}"#
+    );
+    let (code, _) = solve(name, &text);
+    // `solve` wrote it into its folder, which `tmp` would clear.
+    let file = std::env::temp_dir()
+        .join(format!("zpm-verification-{name}-{}", std::process::id()))
+        .join("out/trajectory.json");
+    let text = std::fs::read_to_string(&file).expect("a trajectory file");
+    (code, serde_json::from_str(&text).expect("JSON"))
+}
+
+/// The trapezoid integrals over the dense grid of `|h|²` (N²·m²·s³) and
+/// of `|u|²` (N²·m²·s).
+fn dense_energies(t: &serde_json::Value) -> (f64, f64) {
+    let d = &t["dense"];
+    let floats = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .expect("an array")
+            .iter()
+            .map(|x| x.as_f64().expect("a number"))
+            .collect()
+    };
+    let time = floats(&d["t_s"]);
+    let h2 = floats(&d["h_norm_Nms"])
+        .iter()
+        .map(|h| h * h)
+        .collect::<Vec<_>>();
+    let u2: Vec<f64> = d["u_Nm"]
+        .as_array()
+        .expect("an array")
+        .iter()
+        .map(|u| floats(u).iter().map(|x| x * x).sum())
+        .collect();
+    let trapezoid = |y: &[f64]| {
+        (1..time.len())
+            .map(|i| 0.5 * (time[i] - time[i - 1]) * (y[i] + y[i - 1]))
+            .sum::<f64>()
+    };
+    (trapezoid(&h2), trapezoid(&u2))
+}
+
+/// `momentum-energy`'s default torque term `w_τ ∫|u|² dt` (`w_τ = 1e-5/n²`)
+/// is in the reported objective and is a small part of it: under a
+/// momentum-rate limit the control is otherwise singular wherever the
+/// limit does not hold, and the default solve converges and verifies.
+#[test]
+fn momentum_energy_holds_a_small_torque_term() {
+    let (code, t) = momentum_energy_yaw("menergy-default", "");
+    assert_eq!(code, Some(0), "{}", t["status"]);
+    let objective = t["objective"].as_f64().expect("a number");
+    let (h2, u2) = dense_energies(&t);
+    let w_tau = 1e-5 / 0.0011f64.powi(2);
+    let term = objective - h2;
+    assert!(
+        (term - w_tau * u2).abs() <= 0.2 * w_tau * u2,
+        "objective − ∫|h|² = {term:e}, w_τ ∫|u|² = {:e}",
+        w_tau * u2
+    );
+    assert!(term <= 1e-3 * objective, "{term:e} of {objective:e}");
+}
+
+/// The regularisation leaves the momentum energy where it was: the
+/// unregularised objective (`torque_weight_s2: 0`, slower, and which may end
+/// out of meshes) finds `∫|h|² dt` no lower than the default's by more than
+/// 1e-4 of it.
+#[test]
+#[ignore = "about two minutes: the unregularised solve"]
+fn the_torque_term_leaves_the_momentum_energy_within_1e_4() {
+    let (_, regular) = momentum_energy_yaw("menergy-regular", "");
+    let (_, pure) = momentum_energy_yaw("menergy-pure", r#", "torque_weight_s2": 0"#);
+    assert_eq!(pure["verification"]["passed"], true, "{}", pure["status"]);
+    let (with, _) = dense_energies(&regular);
+    let (without, _) = dense_energies(&pure);
+    assert!(
+        without >= with * (1.0 - 1e-4),
+        "∫|h|² dt: {without:e} unregularised, {with:e} by default"
     );
 }

@@ -14,7 +14,8 @@ pub struct ZpmFunctions {
     pub model: StationModel,
     /// Objective.
     pub objective: ObjectiveKind,
-    /// ε: torque weight in nondimensional units (`w_u J_ref n²`).
+    /// ε: torque weight in nondimensional units (`w_u J_ref n²`, or
+    /// `w_τ n²` of `momentum-energy`).
     pub epsilon: f64,
     /// `w_p / n` of `peak-squared-energy` (nondimensional).
     pub peak_weight: f64,
@@ -62,7 +63,9 @@ impl OcpFunctions for ZpmFunctions {
             ObjectiveKind::PeakMomentum | ObjectiveKind::LeastDriveScale => u2 * self.epsilon,
             ObjectiveKind::PeakSquaredEnergy => u2 * self.energy_weight,
             ObjectiveKind::TorqueEnergy => u2,
-            ObjectiveKind::MomentumEnergy => x[6] * x[6] + x[7] * x[7] + x[8] * x[8],
+            ObjectiveKind::MomentumEnergy => {
+                x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + u2 * self.epsilon
+            }
         };
         let mut row = 10;
         if let Some(limit) = self.momentum_rate_max {

@@ -97,10 +97,10 @@ pub fn build_toward(p: &Problem, mesh: Option<Mesh>, sense: Sense) -> ZpmOcp {
     let funcs = ZpmFunctions {
         model: nd,
         objective: p.objective,
-        epsilon: if least_drive {
-            least_drive_weight(p, &units)
-        } else {
-            p.torque_weight_per_nm * units.torque_nm()
+        epsilon: match p.objective {
+            ObjectiveKind::LeastDriveScale => least_drive_weight(p, &units),
+            ObjectiveKind::MomentumEnergy => p.torque_weight_s2 * units.n_rad_s * units.n_rad_s,
+            _ => p.torque_weight_per_nm * units.torque_nm(),
         },
         peak_weight: p.peak_weight_per_s / units.n_rad_s,
         energy_weight: p.energy_weight,

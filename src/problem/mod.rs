@@ -66,6 +66,13 @@ pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 pub const DEFAULT_PEAK_WEIGHT_PER_S: f64 = 0.1;
 /// Regularisation ε of the default torque weight, in nondimensional units.
 pub const DEFAULT_TORQUE_EPSILON: f64 = 1e-3;
+/// Regularisation ε of `momentum-energy`'s default torque term, in
+/// nondimensional units. Why this small: without it the control enters
+/// neither the cost nor the dynamics' curvature, so on the arcs where no
+/// limit holds it is singular and rings from node to node; at 1e-5 the
+/// torque term is a few 1e-4 of the objective and leaves `∫|h|² dt`
+/// within 1e-4 of the unregularised optimum (docs/model.md §5).
+pub const DEFAULT_MOMENTUM_TORQUE_EPSILON: f64 = 1e-5;
 
 /// Where `k_min`/`k_max` came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -150,6 +157,8 @@ pub struct Problem {
     pub objective: ObjectiveKind,
     /// `w_u` of `peak-momentum` (1/(N·m)).
     pub torque_weight_per_nm: f64,
+    /// `w_τ` of `momentum-energy` (s²); 0 for the other kinds.
+    pub torque_weight_s2: f64,
     /// `w_p` of `peak-squared-energy` (1/s).
     pub peak_weight_per_s: f64,
     /// `w_e` of `peak-squared-energy`.
@@ -273,6 +282,7 @@ impl Problem {
             cmg,
             objective: spec.objective.kind,
             torque_weight_per_nm: weights.torque,
+            torque_weight_s2: weights.momentum_torque,
             peak_weight_per_s: weights.peak,
             energy_weight: weights.energy,
             constraints: spec.constraints.clone(),

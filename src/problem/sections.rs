@@ -11,7 +11,10 @@ use super::spec::{
     ConstraintsSpec, EnvironmentSpec, ObjectiveKind, ObjectiveSpec, RateLimitSpec, SolverSpec,
 };
 use super::validate::Validator;
-use super::{DEFAULT_PEAK_WEIGHT_PER_S, DEFAULT_TORQUE_EPSILON, MAX_STARTS, Maneuver};
+use super::{
+    DEFAULT_MOMENTUM_TORQUE_EPSILON, DEFAULT_PEAK_WEIGHT_PER_S, DEFAULT_TORQUE_EPSILON, MAX_STARTS,
+    Maneuver,
+};
 use crate::error::InputError;
 use crate::model::AeroTorque;
 
@@ -27,6 +30,8 @@ pub(super) struct AxisLimits {
 pub(super) struct Weights {
     /// `w_u` (1/(N·m)) of `peak-momentum`.
     pub(super) torque: f64,
+    /// `w_τ` (s²) of `momentum-energy` (0 for the other kinds).
+    pub(super) momentum_torque: f64,
     /// `w_p` (1/s) of `peak-squared-energy`.
     pub(super) peak: f64,
     /// `w_e` of `peak-squared-energy`.
@@ -115,17 +120,41 @@ impl Validator<'_> {
                 "expected energy_weight for peak-squared-energy (not torque_weight_per_Nm)",
             ));
         }
-        // Only the peak-momentum objective has a torque term to weigh.
-        let energy_only = matches!(
-            o.kind,
-            ObjectiveKind::TorqueEnergy | ObjectiveKind::MomentumEnergy
-        );
-        if energy_only && o.torque_weight_per_nm.is_some() {
+        // Only the peak-momentum objective has a torque term in 1/(N·m);
+        // momentum-energy's is in s².
+        let momentum = o.kind == ObjectiveKind::MomentumEnergy;
+        if momentum && o.torque_weight_per_nm.is_some() {
             return Err(self.err(
                 "objective.torque_weight_per_Nm",
-                "expected this key only with kind peak-momentum (the energy objectives have no torque term to weigh)",
+                "expected torque_weight_s2 for momentum-energy (not torque_weight_per_Nm)",
             ));
         }
+        if o.kind == ObjectiveKind::TorqueEnergy && o.torque_weight_per_nm.is_some() {
+            return Err(self.err(
+                "objective.torque_weight_per_Nm",
+                "expected this key only with kind peak-momentum (torque-energy has no torque term to weigh)",
+            ));
+        }
+        if !momentum && o.torque_weight_s2.is_some() {
+            return Err(self.err(
+                "objective.torque_weight_s2",
+                "expected this key only with kind momentum-energy",
+            ));
+        }
+        let momentum_torque = match o.torque_weight_s2 {
+            _ if !momentum => 0.0,
+            Some(w) => {
+                let w = self.nonneg("objective.torque_weight_s2", w, "a weight ≥ 0 (s²)")?;
+                if !(w * n * n).is_finite() || w * n * n > MAX_WEIGHT {
+                    return Err(self.err(
+                        "objective.torque_weight_s2",
+                        format!("expected a weight with w_τ·n² at most {MAX_WEIGHT:e}, got {w}"),
+                    ));
+                }
+                w
+            }
+            None => DEFAULT_MOMENTUM_TORQUE_EPSILON / (n * n),
+        };
         if !squared {
             for (k, v) in [
                 ("objective.peak_weight_per_s", o.peak_weight_per_s),
@@ -176,6 +205,7 @@ impl Validator<'_> {
         };
         Ok(Weights {
             torque,
+            momentum_torque,
             peak: weight(
                 "objective.peak_weight_per_s",
                 o.peak_weight_per_s,

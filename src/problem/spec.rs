@@ -293,6 +293,14 @@ pub struct ObjectiveSpec {
         skip_serializing_if = "Option::is_none"
     )]
     pub torque_weight_per_nm: Option<f64>,
+    /// `w_τ` of `momentum-energy` (s²), ≥ 0; default `1e-5 / n²`
+    /// (ε = 1e-5 in nondimensional units).
+    #[serde(
+        default,
+        rename = "torque_weight_s2",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub torque_weight_s2: Option<f64>,
     /// `w_p` of `peak-squared-energy` (1/s); default 0.1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_weight_per_s: Option<f64>,
@@ -320,6 +328,7 @@ impl Default for ObjectiveSpec {
         Self {
             kind: default_objective(),
             torque_weight_per_nm: None,
+            torque_weight_s2: None,
             peak_weight_per_s: None,
             energy_weight: None,
         }
