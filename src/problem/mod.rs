@@ -259,9 +259,10 @@ impl Problem {
         {
             warnings.push(
                 "objective.kind momentum-energy without constraints.torque_max_Nm or \
-                 constraints.momentum_rate_max_Nm: nothing bounds the torque, so the optimum \
-                 trades momentum into the station's rates impulsively at the ends, which no \
-                 mesh resolves; set one of them"
+                 constraints.momentum_rate_max_Nm: only the torque term \
+                 (objective.torque_weight_s2) bounds the torque, so the optimum trades momentum \
+                 into the station's rates almost impulsively at the ends, in spikes that grow \
+                 as the term shrinks; set one of them"
                     .to_string(),
             );
         }
