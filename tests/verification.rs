@@ -10,9 +10,14 @@ use std::path::{Path, PathBuf};
 
 use zpm::problem::Problem;
 
-/// A fresh folder for one test's files.
+/// The folder of one test's files.
+fn folder(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("zpm-verification-{name}-{}", std::process::id()))
+}
+
+/// A fresh [`folder`] for one test's files.
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("zpm-verification-{name}-{}", std::process::id()));
+    let d = folder(name);
     let _ = std::fs::remove_dir_all(&d);
     let _ = std::fs::create_dir_all(&d);
     d
@@ -137,10 +142,7 @@ fn momentum_energy_yaw(name: &str, extra: &str) -> (Option<i32>, serde_json::Val
             "constraints": {{"momentum_rate_max_Nm": 52.6}}}}"#
     );
     let (code, _) = solve(name, &text);
-    // `solve` wrote it into its folder, which `tmp` would clear.
-    let file = std::env::temp_dir()
-        .join(format!("zpm-verification-{name}-{}", std::process::id()))
-        .join("out/trajectory.json");
+    let file = folder(name).join("out/trajectory.json");
     let text = std::fs::read_to_string(&file).expect("a trajectory file");
     (code, serde_json::from_str(&text).expect("JSON"))
 }

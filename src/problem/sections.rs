@@ -145,7 +145,8 @@ impl Validator<'_> {
             _ if !momentum => 0.0,
             Some(w) => {
                 let w = self.nonneg("objective.torque_weight_s2", w, "a weight ≥ 0 (s²)")?;
-                if !(w * n * n).is_finite() || w * n * n > MAX_WEIGHT {
+                let epsilon = w * n * n;
+                if !epsilon.is_finite() || epsilon > MAX_WEIGHT {
                     return Err(self.err(
                         "objective.torque_weight_s2",
                         format!("expected a weight with w_τ·n² at most {MAX_WEIGHT:e}, got {w}"),
